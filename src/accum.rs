@@ -1,0 +1,1 @@
+//! accum (in progress)

@@ -1,0 +1,21 @@
+//! hemi: a headless, physically based path tracer.
+//!
+//! Data flow: a scene file is loaded by [`scene::load`] into a flat [`scene::Scene`],
+//! [`bvh::Bvh::build`] builds a binned-SAH BVH over its triangles, and a backend
+//! ([`cpu`] today, Vulkan later) runs the estimator of [`cpu::kernel`] into an
+//! [`accum::Accumulator`], which [`image_io`] writes out.
+//!
+//! `unsafe` is denied everywhere except in [`vk`], the one module that talks to the driver.
+#![deny(unsafe_code)]
+
+pub mod accum;
+pub mod bvh;
+pub mod cpu;
+pub mod geometry;
+pub mod image_io;
+pub mod integrate;
+pub mod lights;
+pub mod render;
+pub mod sampling;
+pub mod scene;
+pub mod vk;

@@ -1,0 +1,153 @@
+//! Decoded textures (linear RGBA f32) and how materials refer to them.
+//!
+//! Colour textures are sRGB-decoded once at load, so sampling is a plain
+//! bilinear filter in linear space. Wrap modes follow glTF samplers.
+
+use glam::{Vec2, Vec4};
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum WrapMode {
+    Repeat,
+    MirroredRepeat,
+    ClampToEdge,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Texture {
+    pub width: u32,
+    pub height: u32,
+    /// Row-major, top row first (glTF UV (0,0) is the top-left texel corner).
+    pub texels: Vec<[f32; 4]>,
+    pub wrap_s: WrapMode,
+    pub wrap_t: WrapMode,
+    /// Nearest-neighbour when the sampler's magFilter says NEAREST; bilinear otherwise.
+    pub nearest: bool,
+    pub name: String,
+}
+
+/// A material's reference to a texture: which one, which UV set, and the
+/// KHR_texture_transform as a 2×3 affine matrix (rows) applied to the UV.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TextureRef {
+    pub texture: u32,
+    pub texcoord: u32,
+    pub uv_transform: [[f32; 3]; 2],
+}
+
+impl TextureRef {
+    pub const IDENTITY: [[f32; 3]; 2] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]];
+
+    pub fn new(texture: u32) -> TextureRef {
+        TextureRef {
+            texture,
+            texcoord: 0,
+            uv_transform: Self::IDENTITY,
+        }
+    }
+
+    /// KHR_texture_transform: `T · R · S` applied to `uv` (offset, rotation, scale).
+    pub fn from_transform(
+        texture: u32,
+        texcoord: u32,
+        offset: [f32; 2],
+        rotation: f32,
+        scale: [f32; 2],
+    ) -> TextureRef {
+        let (s, c) = rotation.sin_cos();
+        // glTF's rotation matrix is [[c, s], [-s, c]] acting on column vectors.
+        let m = [
+            [c * scale[0], s * scale[1], offset[0]],
+            [-s * scale[0], c * scale[1], offset[1]],
+        ];
+        TextureRef {
+            texture,
+            texcoord,
+            uv_transform: m,
+        }
+    }
+
+    #[inline]
+    pub fn transform(&self, uv: Vec2) -> Vec2 {
+        let m = &self.uv_transform;
+        Vec2::new(
+            m[0][0] * uv.x + m[0][1] * uv.y + m[0][2],
+            m[1][0] * uv.x + m[1][1] * uv.y + m[1][2],
+        )
+    }
+}
+
+#[inline]
+fn wrap(i: i64, n: u32, mode: WrapMode) -> usize {
+    let n = n as i64;
+    let r = match mode {
+        WrapMode::Repeat => i.rem_euclid(n),
+        WrapMode::ClampToEdge => i.clamp(0, n - 1),
+        WrapMode::MirroredRepeat => {
+            let p = i.rem_euclid(2 * n);
+            if p < n {
+                p
+            } else {
+                2 * n - 1 - p
+            }
+        }
+    };
+    r as usize
+}
+
+impl Texture {
+    /// A 1×1 texture, handy for tests.
+    pub fn solid(rgba: [f32; 4]) -> Texture {
+        Texture {
+            width: 1,
+            height: 1,
+            texels: vec![rgba],
+            wrap_s: WrapMode::Repeat,
+            wrap_t: WrapMode::Repeat,
+            nearest: false,
+            name: "solid".into(),
+        }
+    }
+
+    #[inline]
+    fn texel(&self, x: i64, y: i64) -> Vec4 {
+        let xi = wrap(x, self.width, self.wrap_s);
+        let yi = wrap(y, self.height, self.wrap_t);
+        Vec4::from(self.texels[yi * self.width as usize + xi])
+    }
+
+    /// Filtered lookup at `uv`; texel centres sit at half-integer coordinates.
+    pub fn sample(&self, uv: Vec2) -> Vec4 {
+        if !uv.is_finite() {
+            return self.texel(0, 0);
+        }
+        // Keep the coordinates in a range where f32→i64 is exact and wrapping is cheap.
+        let u = uv.x.clamp(-1e6, 1e6) * self.width as f32;
+        let v = uv.y.clamp(-1e6, 1e6) * self.height as f32;
+        if self.nearest {
+            return self.texel(u.floor() as i64, v.floor() as i64);
+        }
+        let (fx, fy) = (u - 0.5, v - 0.5);
+        let (x0, y0) = (fx.floor(), fy.floor());
+        let (tx, ty) = (fx - x0, fy - y0);
+        let (x0, y0) = (x0 as i64, y0 as i64);
+        let a = self.texel(x0, y0).lerp(self.texel(x0 + 1, y0), tx);
+        let b = self.texel(x0, y0 + 1).lerp(self.texel(x0 + 1, y0 + 1), tx);
+        a.lerp(b, ty)
+    }
+
+    /// Mean of all texels, used to estimate a textured light's power.
+    pub fn mean(&self) -> Vec4 {
+        let sum: Vec4 = self.texels.iter().map(|&t| Vec4::from(t)).sum();
+        sum / self.texels.len().max(1) as f32
+    }
+}
+
+/// The sRGB electro-optical transfer function, texel value to linear.
+#[inline]
+pub fn srgb_to_linear(c: f32) -> f32 {
+    if c <= 0.04045 {
+        c / 12.92
+    } else {
+        ((c + 0.055) / 1.055).powf(2.4)
+    }
+}

@@ -1,0 +1,1 @@
+//! vk (in progress)
