@@ -1,1 +1,302 @@
-//! lights (in progress)
+//! The light list: every emissive triangle is a light, and next-event estimation
+//! picks one per shading point with one of three strategies ([`LightPick`]):
+//!
+//! * `uniform` — each of `n` lights with probability `1/n` (the seed's "multiply by n");
+//! * `power` — a global CDF over emitted power `Φ = π·L·A` (×2 for double-sided);
+//! * `contribution` — the seed's per-point CDF over the potential contribution
+//!   `I·SA`, with `SA = A·cosθ_light/d²` from the light's centroid. With more than
+//!   [`MAX_CANDIDATES`] lights the per-point work is bounded by grouping lights into
+//!   that many spatial clusters: a cluster is picked by `Φ_c / max(d², r²)`, which is
+//!   never zero, then a light inside it by power. So every light that can
+//!   contribute keeps a non-zero probability and the estimator stays unbiased.
+//!
+//! All three CDFs are [`Distribution1D`], the same type `integrate` samples.
+
+use crate::sampling::Distribution1D;
+use crate::scene::Scene;
+use glam::{Vec2, Vec3};
+
+/// Lights are scored one by one up to this count; beyond it, in this many clusters.
+pub const MAX_CANDIDATES: usize = 32;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum LightPick {
+    Uniform,
+    Power,
+    Contribution,
+}
+
+#[derive(Clone, Debug)]
+pub struct Light {
+    pub tri: u32,
+    pub p0: Vec3,
+    pub e1: Vec3,
+    pub e2: Vec3,
+    /// Unit normal of the front (emitting) face.
+    pub normal: Vec3,
+    pub area: f32,
+    pub double_sided: bool,
+    /// Luminance of the mean emitted radiance.
+    pub luminance: f32,
+    pub centroid: Vec3,
+    pub power: f32,
+}
+
+#[derive(Clone, Debug)]
+pub struct Cluster {
+    pub center: Vec3,
+    pub radius2: f32,
+    pub power: f32,
+    /// Range into [`LightList::cluster_order`].
+    pub first: u32,
+    pub count: u32,
+    /// Power CDF over the cluster's lights.
+    pub dist: Distribution1D,
+}
+
+#[derive(Clone, Debug, Default)]
+pub struct LightList {
+    pub lights: Vec<Light>,
+    pub power_dist: Option<Distribution1D>,
+    pub clusters: Vec<Cluster>,
+    /// Light indices grouped by cluster.
+    pub cluster_order: Vec<u32>,
+}
+
+#[inline]
+pub fn luminance(c: Vec3) -> f32 {
+    0.2126 * c.x + 0.7152 * c.y + 0.0722 * c.z
+}
+
+impl LightList {
+    pub fn build(scene: &Scene) -> LightList {
+        let mut lights = Vec::new();
+        for (t, &m) in scene.tri_material.iter().enumerate() {
+            let mat = &scene.materials[m as usize];
+            if !mat.is_emissive() {
+                continue;
+            }
+            let mut mean = Vec3::from(mat.emission);
+            if let Some(tex) = &mat.emissive_texture {
+                mean *= scene.textures[tex.texture as usize].mean().truncate();
+            }
+            let lum = luminance(mean);
+            if !(lum > 0.0) {
+                continue;
+            }
+            let [p0, p1, p2] = scene.triangle(t);
+            let cross = (p1 - p0).cross(p2 - p0);
+            let area = 0.5 * cross.length();
+            if !(area > 0.0) || !area.is_finite() {
+                continue;
+            }
+            let sides = if mat.double_sided { 2.0 } else { 1.0 };
+            lights.push(Light {
+                tri: t as u32,
+                p0,
+                e1: p1 - p0,
+                e2: p2 - p0,
+                normal: cross.normalize(),
+                area,
+                double_sided: mat.double_sided,
+                luminance: lum,
+                centroid: (p0 + p1 + p2) / 3.0,
+                power: std::f32::consts::PI * lum * area * sides,
+            });
+        }
+        let power_dist = Distribution1D::new(&lights.iter().map(|l| l.power).collect::<Vec<_>>());
+        let mut list = LightList {
+            lights,
+            power_dist,
+            clusters: Vec::new(),
+            cluster_order: Vec::new(),
+        };
+        if list.lights.len() > MAX_CANDIDATES {
+            list.build_clusters();
+        }
+        list
+    }
+
+    pub fn len(&self) -> usize {
+        self.lights.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.lights.is_empty()
+    }
+
+    /// Splits the lights into [`MAX_CANDIDATES`] spatially coherent groups by
+    /// recursive median splits of their centroids along the widest axis.
+    fn build_clusters(&mut self) {
+        let mut order: Vec<u32> = (0..self.lights.len() as u32).collect();
+        let mut ranges = vec![(0usize, order.len())];
+        while ranges.len() < MAX_CANDIDATES {
+            // Split the largest range.
+            let (k, &(lo, hi)) = ranges
+                .iter()
+                .enumerate()
+                .max_by_key(|(_, (lo, hi))| hi - lo)
+                .expect("ranges is never empty");
+            if hi - lo < 2 {
+                break;
+            }
+            let slice = &mut order[lo..hi];
+            let (mut min, mut max) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
+            for &i in slice.iter() {
+                min = min.min(self.lights[i as usize].centroid);
+                max = max.max(self.lights[i as usize].centroid);
+            }
+            let e = max - min;
+            let axis = if e.x >= e.y && e.x >= e.z {
+                0
+            } else if e.y >= e.z {
+                1
+            } else {
+                2
+            };
+            let mid = slice.len() / 2;
+            let lights = &self.lights;
+            slice.select_nth_unstable_by(mid, |a, b| {
+                let ca = lights[*a as usize].centroid[axis];
+                let cb = lights[*b as usize].centroid[axis];
+                ca.total_cmp(&cb).then(a.cmp(b))
+            });
+            ranges[k] = (lo, lo + mid);
+            ranges.push((lo + mid, hi));
+        }
+        ranges.sort_unstable();
+        for (lo, hi) in ranges {
+            let members = &order[lo..hi];
+            let powers: Vec<f32> = members
+                .iter()
+                .map(|&i| self.lights[i as usize].power)
+                .collect();
+            let Some(dist) = Distribution1D::new(&powers) else {
+                continue;
+            };
+            let mut min = Vec3::splat(f32::INFINITY);
+            let mut max = Vec3::splat(f32::NEG_INFINITY);
+            for &i in members {
+                let l = &self.lights[i as usize];
+                for p in [l.p0, l.p0 + l.e1, l.p0 + l.e2] {
+                    min = min.min(p);
+                    max = max.max(p);
+                }
+            }
+            let center = 0.5 * (min + max);
+            self.clusters.push(Cluster {
+                center,
+                radius2: (0.5 * (max - min)).length_squared(),
+                power: dist.total as f32,
+                first: lo as u32,
+                count: (hi - lo) as u32,
+                dist,
+            });
+        }
+        self.cluster_order = order;
+    }
+
+    /// The seed's potential contribution `I·SA` of light `l` at `p`, zero when
+    /// `p` sees only the light's back. For a planar light the facing test is exact.
+    #[inline]
+    fn potential(l: &Light, p: Vec3) -> f32 {
+        let d = l.centroid - p;
+        let d2 = d.length_squared().max(1e-30);
+        let cos_l = -l.normal.dot(d) / d2.sqrt();
+        let cos_l = if l.double_sided { cos_l.abs() } else { cos_l };
+        if !(cos_l > 0.0) {
+            return 0.0;
+        }
+        let solid_angle = (l.area * cos_l / d2).min(2.0 * std::f32::consts::PI);
+        l.luminance * solid_angle
+    }
+
+    /// Picks a light for shading point `p`; returns its index and probability.
+    /// `None` when no light can contribute.
+    #[inline]
+    pub fn pick(&self, mode: LightPick, p: Vec3, u: f32) -> Option<(usize, f32)> {
+        let n = self.lights.len();
+        if n == 0 {
+            return None;
+        }
+        if n == 1 {
+            return Some((0, 1.0));
+        }
+        match mode {
+            LightPick::Uniform => {
+                let i = ((u * n as f32) as usize).min(n - 1);
+                Some((i, 1.0 / n as f32))
+            }
+            LightPick::Power => {
+                let d = self.power_dist.as_ref()?;
+                let (i, pmf, _) = d.sample_discrete(u);
+                Some((i, pmf))
+            }
+            LightPick::Contribution => {
+                if self.clusters.is_empty() {
+                    self.pick_by_contribution(p, u)
+                } else {
+                    self.pick_clustered(p, u)
+                }
+            }
+        }
+    }
+
+    /// One CDF over all (at most [`MAX_CANDIDATES`]) lights, built on the stack.
+    fn pick_by_contribution(&self, p: Vec3, u: f32) -> Option<(usize, f32)> {
+        let mut cdf = [0f32; MAX_CANDIDATES];
+        let mut total = 0.0f32;
+        for (i, l) in self.lights.iter().enumerate() {
+            total += Self::potential(l, p);
+            cdf[i] = total;
+        }
+        if !(total > 0.0) {
+            return None;
+        }
+        let n = self.lights.len();
+        let target = u * total;
+        // First light whose running sum exceeds target: the seed's lookup, written correctly.
+        let i = cdf[..n].partition_point(|&c| c <= target).min(n - 1);
+        let prev = if i == 0 { 0.0 } else { cdf[i - 1] };
+        let w = cdf[i] - prev;
+        Some((i, w / total))
+    }
+
+    fn pick_clustered(&self, p: Vec3, u: f32) -> Option<(usize, f32)> {
+        let mut cdf = [0f32; MAX_CANDIDATES];
+        let mut total = 0.0f32;
+        for (k, c) in self.clusters.iter().enumerate() {
+            let d2 = (c.center - p).length_squared();
+            total += c.power / d2.max(c.radius2).max(1e-30);
+            cdf[k] = total;
+        }
+        if !(total > 0.0) || !total.is_finite() {
+            return None;
+        }
+        let m = self.clusters.len();
+        let target = u * total;
+        let k = cdf[..m].partition_point(|&c| c <= target).min(m - 1);
+        let prev = if k == 0 { 0.0 } else { cdf[k - 1] };
+        let pk = (cdf[k] - prev) / total;
+        let c = &self.clusters[k];
+        // Reuse u within the chosen cluster's span.
+        let width = cdf[k] - prev;
+        let u2 = if width > 0.0 {
+            ((target - prev) / width).clamp(0.0, 1.0 - f32::EPSILON / 2.0)
+        } else {
+            0.0
+        };
+        let (j, pj, _) = c.dist.sample_discrete(u2);
+        let light = self.cluster_order[(c.first as usize) + j] as usize;
+        Some((light, pk * pj))
+    }
+
+    /// A uniform point on light `i`: returns the point and its barycentrics `(b1, b2)`.
+    #[inline]
+    pub fn sample_point(&self, i: usize, u: f32, v: f32) -> (Vec3, Vec2) {
+        let l = &self.lights[i];
+        let b = crate::sampling::uniform_triangle(u, v);
+        (l.p0 + b.x * l.e1 + b.y * l.e2, b)
+    }
+}

@@ -1,1 +1,255 @@
-fn main() {}
+//! The `hemi` command line: parses flags, calls the library, prints.
+
+use anyhow::{anyhow, bail, Result};
+use clap::{Parser, Subcommand};
+use hemi::cpu::kernel::Estimator;
+use hemi::lights::LightPick;
+use hemi::render::{Backend, Progress, RenderSettings};
+use hemi::scene::{self, LoadOptions};
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+#[derive(Parser)]
+#[command(
+    name = "hemi",
+    version,
+    about = "A headless, physically based path tracer"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Render a scene (the built-in Cornell box when none is given).
+    Render(RenderArgs),
+    /// List the Vulkan devices and whether each supports ray query.
+    Info {
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+#[derive(clap::Args)]
+struct RenderArgs {
+    /// A .gltf/.glb file, or builtin:cornell | builtin:cornell-multilight | builtin:furnace.
+    scene: Option<String>,
+    /// Output image (.png, .exr, .hdr, .pfm); may be given several times.
+    #[arg(short, long = "output", default_value = "hemi.png")]
+    output: Vec<PathBuf>,
+    /// Samples per pixel (with --time-limit: at most this many).
+    #[arg(long)]
+    spp: Option<u32>,
+    /// Stop after this many seconds (progressive), reporting the samples done.
+    #[arg(long, value_parser = parse_seconds)]
+    time_limit: Option<f64>,
+    #[arg(long, default_value_t = 512)]
+    width: u32,
+    #[arg(long, default_value_t = 512)]
+    height: u32,
+    #[arg(long, default_value_t = 0)]
+    seed: u32,
+    /// Longest path in segments: 1 = emitters seen directly, 2 = direct light, ...
+    #[arg(long, default_value_t = 64)]
+    max_depth: u32,
+    #[arg(long, value_enum, default_value_t = Estimator::Nee)]
+    estimator: Estimator,
+    #[arg(long, value_enum, default_value_t = LightPick::Power)]
+    light_pick: LightPick,
+    /// Uniform sky radiance R,G,B (default: 1,1,1 for scenes without emitters, none otherwise).
+    #[arg(long, value_parser = parse_rgb)]
+    sky: Option<[f32; 3]>,
+    #[arg(long, value_enum, default_value_t = Backend::Cpu)]
+    backend: Backend,
+    /// Worker threads for the CPU backend (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// PNG exposure in stops.
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    exposure: f32,
+    /// glTF camera by index or name (default: the first).
+    #[arg(long)]
+    camera: Option<String>,
+    /// Allow URIs that are absolute or leave the scene's folder.
+    #[arg(long)]
+    allow_external_uris: bool,
+    /// Print a JSON report on stdout.
+    #[arg(long)]
+    json: bool,
+}
+
+fn parse_seconds(s: &str) -> Result<f64, String> {
+    let v: f64 = s.parse().map_err(|_| format!("'{s}' is not a number"))?;
+    if v.is_finite() && v > 0.0 {
+        Ok(v)
+    } else {
+        Err("must be a positive number of seconds".into())
+    }
+}
+
+fn parse_rgb(s: &str) -> Result<[f32; 3], String> {
+    let parts: Vec<f32> = s
+        .split(',')
+        .map(|p| {
+            p.trim()
+                .parse::<f32>()
+                .map_err(|_| format!("'{p}' is not a number"))
+        })
+        .collect::<Result<_, _>>()?;
+    match parts.as_slice() {
+        [r, g, b] if parts.iter().all(|c| c.is_finite() && *c >= 0.0) => Ok([*r, *g, *b]),
+        [_, _, _] => Err("components must be finite and non-negative".into()),
+        [v] if v.is_finite() && *v >= 0.0 => Ok([*v; 3]),
+        _ => Err("expected R,G,B".into()),
+    }
+}
+
+/// A progress bar on stderr, only when stderr is a terminal.
+struct Bar(Option<indicatif::ProgressBar>);
+
+impl Progress for Bar {
+    fn update(&mut self, spp: u32, target: u32, _elapsed: Duration) {
+        if let Some(b) = &self.0 {
+            if target != u32::MAX {
+                b.set_length(target as u64);
+            }
+            b.set_position(spp as u64);
+        }
+    }
+}
+
+fn cmd_render(a: RenderArgs) -> Result<()> {
+    let spec = a.scene.clone().unwrap_or_else(|| "builtin:cornell".into());
+    // Output problems are found before any work is done.
+    for o in &a.output {
+        hemi::image_io::check_output(o)?;
+    }
+    let settings = RenderSettings {
+        width: a.width,
+        height: a.height,
+        spp: match (a.spp, a.time_limit) {
+            (Some(s), _) => s,
+            (None, Some(_)) => u32::MAX,
+            (None, None) => 64,
+        },
+        time_limit: a.time_limit.map(Duration::from_secs_f64),
+        seed: a.seed,
+        max_depth: a.max_depth,
+        estimator: a.estimator,
+        light_pick: a.light_pick,
+        sky: a.sky,
+        backend: a.backend,
+        threads: a.threads,
+    };
+    settings.validate()?;
+    let t0 = Instant::now();
+    let opts = LoadOptions {
+        camera: a.camera.clone(),
+        allow_external_uris: a.allow_external_uris,
+    };
+    let scene = scene::load(&spec, &opts).map_err(|e| anyhow!("{spec}: {e}"))?;
+    let load_seconds = t0.elapsed().as_secs_f64();
+    for w in &scene.warnings {
+        eprintln!("hemi: warning: {spec}: {w}");
+    }
+    let prepared = hemi::render::PreparedScene::new(scene);
+    let bar = if std::io::stderr().is_terminal() && !a.json {
+        let b = indicatif::ProgressBar::new(settings.spp.min(1 << 20) as u64);
+        b.set_style(
+            indicatif::ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {pos}/{len} spp")
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        Some(b)
+    } else {
+        None
+    };
+    let mut progress = Bar(bar);
+    if settings.backend == Backend::Auto {
+        eprintln!("hemi: --backend auto: using the CPU (no Vulkan backend in this build yet)");
+    }
+    let (acc, mut report) = hemi::render::render(&prepared, &settings, &mut progress)?;
+    if let Some(b) = &progress.0 {
+        b.finish_and_clear();
+    }
+    report.seconds.load = load_seconds;
+    let pixels = acc.mean();
+    for o in &a.output {
+        hemi::image_io::write_image(o, a.width, a.height, &pixels, a.exposure)?;
+    }
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    } else {
+        let outs: Vec<String> = a.output.iter().map(|o| o.display().to_string()).collect();
+        eprintln!(
+            "hemi: {} spp in {:.2} s ({:.1} M rays/s, {} triangles, {} lights) -> {}",
+            report.spp,
+            report.seconds.render,
+            report.rays.per_second / 1e6,
+            report.triangles,
+            report.lights,
+            outs.join(", ")
+        );
+    }
+    if report.nonfinite_samples > 0 {
+        eprintln!(
+            "hemi: warning: {} samples were NaN or infinite and were dropped",
+            report.nonfinite_samples
+        );
+    }
+    Ok(())
+}
+
+fn cmd_info(json: bool) -> Result<()> {
+    match hemi::vk::list_devices() {
+        Ok(devs) => {
+            if json {
+                println!("{}", serde_json::to_string_pretty(&devs)?);
+                return Ok(());
+            }
+            if devs.is_empty() {
+                println!("Vulkan loader found, but no devices");
+            }
+            for d in devs {
+                println!(
+                    "[{}] {} ({}, Vulkan {}, driver {})\n    ray query: {}, acceleration structures: {}",
+                    d.index,
+                    d.name,
+                    d.kind,
+                    d.api_version,
+                    d.driver,
+                    if d.ray_query { "yes" } else { "no" },
+                    if d.acceleration_structure { "yes" } else { "no" }
+                );
+            }
+            Ok(())
+        }
+        Err(hemi::vk::VkError::NoLoader(msg)) => {
+            if json {
+                println!("[]");
+            }
+            eprintln!(
+                "hemi: no Vulkan loader was found ({msg}); only the CPU backend is available"
+            );
+            Ok(())
+        }
+        Err(e) => bail!(e),
+    }
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Render(a) => cmd_render(a),
+        Command::Info { json } => cmd_info(json),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("hemi: error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -1,5 +1,313 @@
-//! Embedded scenes.
-use super::{Scene, SceneError};
+//! Scenes embedded in the binary, addressed as `builtin:NAME`:
+//!
+//! * `cornell` — the classic Cornell box (measured geometry of the Cornell
+//!   Program of Computer Graphics, in metres), one quad light under the ceiling.
+//!   It is what `hemi render` renders when no scene is given.
+//! * `cornell-multilight` — the same box lit by five lights of different sizes,
+//!   colours and powers, for testing light selection.
+//! * `furnace` — a closed cube, albedo 0.5 and emission 1 on every face, seen
+//!   from inside: every pixel's expected radiance is `Le/(1−a) = 2`.
+
+use super::{Camera, Material, Scene, SceneError};
+use glam::Vec3;
+
+pub const NAMES: [&str; 3] = ["cornell", "cornell-multilight", "furnace"];
+
 pub fn by_name(name: &str) -> Result<Scene, SceneError> {
-    Err(SceneError::Invalid(format!("unknown builtin {name}")))
+    match name {
+        "cornell" => Ok(cornell_box()),
+        "cornell-multilight" => Ok(cornell_multilight()),
+        "furnace" => Ok(furnace(0.5, 1.0)),
+        _ => Err(SceneError::Invalid(format!(
+            "unknown built-in scene '{name}' (known: {})",
+            NAMES.join(", ")
+        ))),
+    }
+}
+
+/// Accumulates triangles with per-triangle materials into a [`Scene`].
+struct Builder {
+    scene: Scene,
+}
+
+impl Builder {
+    fn new(source: &str) -> Builder {
+        Builder {
+            scene: Scene {
+                source: source.into(),
+                ..Scene::default()
+            },
+        }
+    }
+
+    fn material(&mut self, m: Material) -> u32 {
+        self.scene.materials.push(m);
+        (self.scene.materials.len() - 1) as u32
+    }
+
+    fn vertex(&mut self, p: Vec3) -> u32 {
+        let s = &mut self.scene;
+        s.positions.push(p.into());
+        s.uv0.push([0.0; 2]);
+        s.uv1.push([0.0; 2]);
+        s.colors.push([1.0; 4]);
+        (s.positions.len() - 1) as u32
+    }
+
+    /// A planar quad `a b c d` (in order around its edge), wound so that its front
+    /// face points along `front` (the side it emits from, if it emits).
+    fn quad(&mut self, corners: [Vec3; 4], front: Vec3, material: u32) {
+        let [a, b, c, d] = corners;
+        let n = (b - a).cross(c - a);
+        let (a, b, c, d) = if n.dot(front) >= 0.0 {
+            (a, b, c, d)
+        } else {
+            (a, d, c, b)
+        };
+        let ids = [a, b, c, d].map(|p| self.vertex(p));
+        self.scene.indices.push([ids[0], ids[1], ids[2]]);
+        self.scene.indices.push([ids[0], ids[2], ids[3]]);
+        self.scene.tri_material.extend([material, material]);
+    }
+
+    fn finish(mut self, camera: Camera) -> Scene {
+        self.scene.camera = camera;
+        self.scene
+    }
+}
+
+fn diffuse(name: &str, rgb: [f32; 3]) -> Material {
+    Material {
+        name: name.into(),
+        base_color: [rgb[0], rgb[1], rgb[2], 1.0],
+        ..Material::default()
+    }
+}
+
+fn emitter(name: &str, radiance: [f32; 3]) -> Material {
+    Material {
+        name: name.into(),
+        base_color: [0.0, 0.0, 0.0, 1.0],
+        emission: radiance,
+        ..Material::default()
+    }
+}
+
+fn mm(x: f32, y: f32, z: f32) -> Vec3 {
+    Vec3::new(x, y, z) * 0.001
+}
+
+/// The box without its light: walls, floor, ceiling and the two blocks.
+fn cornell_shell(b: &mut Builder) {
+    let white = b.material(diffuse("white", [0.725, 0.71, 0.68]));
+    let red = b.material(diffuse("red", [0.63, 0.065, 0.05]));
+    let green = b.material(diffuse("green", [0.14, 0.45, 0.091]));
+    let up = Vec3::Y;
+    let quads: [([Vec3; 4], Vec3, u32); 5] = [
+        (
+            [
+                mm(552.8, 0.0, 0.0),
+                mm(0.0, 0.0, 0.0),
+                mm(0.0, 0.0, 559.2),
+                mm(549.6, 0.0, 559.2),
+            ],
+            up,
+            white,
+        ),
+        (
+            [
+                mm(556.0, 548.8, 0.0),
+                mm(556.0, 548.8, 559.2),
+                mm(0.0, 548.8, 559.2),
+                mm(0.0, 548.8, 0.0),
+            ],
+            -up,
+            white,
+        ),
+        (
+            [
+                mm(549.6, 0.0, 559.2),
+                mm(0.0, 0.0, 559.2),
+                mm(0.0, 548.8, 559.2),
+                mm(556.0, 548.8, 559.2),
+            ],
+            -Vec3::Z,
+            white,
+        ),
+        (
+            [
+                mm(0.0, 0.0, 559.2),
+                mm(0.0, 0.0, 0.0),
+                mm(0.0, 548.8, 0.0),
+                mm(0.0, 548.8, 559.2),
+            ],
+            Vec3::X,
+            green,
+        ),
+        (
+            [
+                mm(552.8, 0.0, 0.0),
+                mm(549.6, 0.0, 559.2),
+                mm(556.0, 548.8, 559.2),
+                mm(556.0, 548.8, 0.0),
+            ],
+            -Vec3::X,
+            red,
+        ),
+    ];
+    for (q, front, m) in quads {
+        b.quad(q, front, m);
+    }
+    // Blocks: the top face and four sides, each wound to face outwards from the block centre.
+    let blocks: [[[f32; 2]; 4]; 2] = [
+        [[130.0, 65.0], [82.0, 225.0], [240.0, 272.0], [290.0, 114.0]],
+        [
+            [423.0, 247.0],
+            [265.0, 296.0],
+            [314.0, 456.0],
+            [472.0, 406.0],
+        ],
+    ];
+    for (footprint, height) in blocks.iter().zip([165.0f32, 330.0]) {
+        let center = footprint
+            .iter()
+            .fold(Vec3::ZERO, |acc, p| acc + mm(p[0], height * 0.5, p[1]))
+            / 4.0;
+        let top = footprint.map(|p| mm(p[0], height, p[1]));
+        b.quad(top, up, white);
+        for i in 0..4 {
+            let [x0, z0] = footprint[i];
+            let [x1, z1] = footprint[(i + 1) % 4];
+            let side = [
+                mm(x0, 0.0, z0),
+                mm(x0, height, z0),
+                mm(x1, height, z1),
+                mm(x1, 0.0, z1),
+            ];
+            let mid = (side[0] + side[2]) * 0.5;
+            let outward = (mid - center) * Vec3::new(1.0, 0.0, 1.0);
+            b.quad(side, outward, white);
+        }
+    }
+}
+
+fn cornell_camera() -> Camera {
+    // The measured camera: 35 mm focal length on a 25 mm film back.
+    let yfov = 2.0 * (12.5f32 / 35.0).atan();
+    let mut cam = Camera::look_at(
+        mm(278.0, 273.0, -800.0),
+        mm(278.0, 273.0, 0.0),
+        Vec3::Y,
+        yfov,
+    );
+    cam.name = "cornell".into();
+    cam
+}
+
+/// The classic Cornell box. The light sits 0.1 mm under the ceiling so the two
+/// coplanar surfaces of the measured data don't overlap.
+pub fn cornell_box() -> Scene {
+    let mut b = Builder::new("builtin:cornell");
+    cornell_shell(&mut b);
+    let light = b.material(emitter("light", [17.0, 12.0, 4.0]));
+    let y = 548.7;
+    b.quad(
+        [
+            mm(343.0, y, 227.0),
+            mm(343.0, y, 332.0),
+            mm(213.0, y, 332.0),
+            mm(213.0, y, 227.0),
+        ],
+        -Vec3::Y,
+        light,
+    );
+    b.finish(cornell_camera())
+}
+
+/// The Cornell box lit by five lights spanning two orders of magnitude in power.
+pub fn cornell_multilight() -> Scene {
+    let mut b = Builder::new("builtin:cornell-multilight");
+    cornell_shell(&mut b);
+    let y = 548.7;
+    let lights: [([f32; 3], [f32; 4]); 4] = [
+        ([40.0, 30.0, 10.0], [100.0, 160.0, 100.0, 160.0]),
+        ([2.0, 4.0, 12.0], [380.0, 500.0, 380.0, 500.0]),
+        ([0.5, 0.5, 0.5], [250.0, 310.0, 200.0, 400.0]),
+        ([60.0, 10.0, 10.0], [420.0, 440.0, 60.0, 80.0]),
+    ];
+    for (i, (rgb, [x0, x1, z0, z1])) in lights.into_iter().enumerate() {
+        let m = b.material(emitter(&format!("light{i}"), rgb));
+        b.quad(
+            [mm(x0, y, z0), mm(x1, y, z0), mm(x1, y, z1), mm(x0, y, z1)],
+            -Vec3::Y,
+            m,
+        );
+    }
+    // A small double-sided panel on the back wall facing the camera.
+    let m = b.material(Material {
+        double_sided: true,
+        ..emitter("panel", [3.0, 6.0, 3.0])
+    });
+    let z = 558.0;
+    b.quad(
+        [
+            mm(60.0, 380.0, z),
+            mm(160.0, 380.0, z),
+            mm(160.0, 460.0, z),
+            mm(60.0, 460.0, z),
+        ],
+        -Vec3::Z,
+        m,
+    );
+    b.finish(cornell_camera())
+}
+
+/// A closed unit cube, every face wound to face inwards, with albedo `albedo`
+/// and emitted radiance `emission` everywhere, viewed from its centre. The
+/// radiance in every direction is `emission / (1 − albedo)`.
+pub fn furnace(albedo: f32, emission: f32) -> Scene {
+    let mut b = Builder::new("builtin:furnace");
+    let m = b.material(Material {
+        name: "furnace".into(),
+        base_color: [albedo, albedo, albedo, 1.0],
+        emission: [emission; 3],
+        ..Material::default()
+    });
+    let c = |x: f32, y: f32, z: f32| Vec3::new(x, y, z) - Vec3::splat(0.5);
+    let faces = [
+        (
+            [c(0., 0., 0.), c(1., 0., 0.), c(1., 0., 1.), c(0., 0., 1.)],
+            Vec3::Y,
+        ),
+        (
+            [c(0., 1., 0.), c(1., 1., 0.), c(1., 1., 1.), c(0., 1., 1.)],
+            -Vec3::Y,
+        ),
+        (
+            [c(0., 0., 0.), c(0., 1., 0.), c(0., 1., 1.), c(0., 0., 1.)],
+            Vec3::X,
+        ),
+        (
+            [c(1., 0., 0.), c(1., 1., 0.), c(1., 1., 1.), c(1., 0., 1.)],
+            -Vec3::X,
+        ),
+        (
+            [c(0., 0., 0.), c(1., 0., 0.), c(1., 1., 0.), c(0., 1., 0.)],
+            Vec3::Z,
+        ),
+        (
+            [c(0., 0., 1.), c(1., 0., 1.), c(1., 1., 1.), c(0., 1., 1.)],
+            -Vec3::Z,
+        ),
+    ];
+    for (q, inward) in faces {
+        b.quad(q, inward, m);
+    }
+    let cam = Camera::look_at(
+        Vec3::ZERO,
+        Vec3::new(0.3, 0.2, -1.0),
+        Vec3::Y,
+        90f32.to_radians(),
+    );
+    b.finish(cam)
 }

@@ -1,0 +1,267 @@
+//! One path sample on the CPU (twin: `shaders/pathtrace.comp`, same function names).
+//!
+//! The estimator is the seed's "Modified Path Tracing Algorithm": at every
+//! vertex, direct light by next-event estimation (one light from a CDF, one
+//! uniform point on it, a shadow ray, divided by `pick probability × area pdf`
+//! converted to solid angle, `d²/(A·cosθ_light)`), and indirect light by a
+//! cosine-weighted bounce (pdf `cosθ/π`, so the Lambertian weight is the albedo).
+//! Emitters hit by a bounce are not counted again; the camera ray sees them.
+//! With [`Estimator::Naive`] there is no NEE and emitters count wherever hit.
+//!
+//! Depth counts path segments, as in Mitsuba: `max_depth = 1` shows only
+//! emitters seen directly, `2` adds direct lighting, and so on. Russian roulette
+//! starts after [`RR_START_BOUNCE`] vertices with survival `min(1, max(β))`.
+//! Unlike the seed's sketch, a path does not stop at an emitter: glTF emitters
+//! also reflect, and the furnace test depends on it.
+
+use crate::geometry::{offset_ray_origin, Ray};
+use crate::lights::LightPick;
+use crate::render::PreparedScene;
+use crate::sampling::{cosine_hemisphere, frame_from_normal, Dim, Rng};
+use glam::{Vec2, Vec3, Vec4Swizzles};
+use std::f32::consts::FRAC_1_PI;
+
+pub const RR_START_BOUNCE: u32 = 3;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Estimator {
+    Naive,
+    Nee,
+}
+
+/// Everything the kernel needs besides the scene.
+#[derive(Clone, Copy, Debug)]
+pub struct KernelParams {
+    pub width: u32,
+    pub height: u32,
+    pub seed: u32,
+    pub max_depth: u32,
+    pub estimator: Estimator,
+    pub light_pick: LightPick,
+    pub sky: Option<Vec3>,
+}
+
+/// Ray counts of one sample, by kind.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct RayCounts {
+    pub camera: u64,
+    pub bounce: u64,
+    pub shadow: u64,
+}
+
+impl RayCounts {
+    pub fn total(&self) -> u64 {
+        self.camera + self.bounce + self.shadow
+    }
+    pub fn add(&mut self, o: &RayCounts) {
+        self.camera += o.camera;
+        self.bounce += o.bounce;
+        self.shadow += o.shadow;
+    }
+}
+
+/// Surface attributes at a hit.
+struct Shading {
+    albedo: Vec3,
+    emission: Vec3,
+}
+
+#[inline]
+fn interpolate2(a: [f32; 2], b: [f32; 2], c: [f32; 2], b1: f32, b2: f32) -> Vec2 {
+    Vec2::from(a) * (1.0 - b1 - b2) + Vec2::from(b) * b1 + Vec2::from(c) * b2
+}
+
+/// Base colour × texture × vertex colour, and emission × emissive texture, at
+/// barycentrics `(b1, b2)` of triangle `tri`.
+#[inline]
+fn shade(ps: &PreparedScene, tri: usize, b1: f32, b2: f32, need_albedo: bool) -> Shading {
+    let scene = &ps.scene;
+    let mat = &scene.materials[scene.tri_material[tri] as usize];
+    let [i0, i1, i2] = scene.indices[tri].map(|i| i as usize);
+    let uv = |set: u32| {
+        let a = if set == 1 { &scene.uv1 } else { &scene.uv0 };
+        interpolate2(a[i0], a[i1], a[i2], b1, b2)
+    };
+    let mut albedo = Vec3::ZERO;
+    if need_albedo {
+        albedo = Vec3::from_slice(&mat.base_color[..3]);
+        if let Some(t) = &mat.base_color_texture {
+            albedo *= scene.textures[t.texture as usize]
+                .sample(t.transform(uv(t.texcoord)))
+                .xyz();
+        }
+        if scene.features.vertex_colors {
+            let c = |i: usize| glam::Vec4::from(scene.colors[i]).xyz();
+            albedo *= c(i0) * (1.0 - b1 - b2) + c(i1) * b1 + c(i2) * b2;
+        }
+        albedo = albedo.clamp(Vec3::ZERO, Vec3::ONE);
+    }
+    let mut emission = Vec3::from(mat.emission);
+    if emission != Vec3::ZERO {
+        if let Some(t) = &mat.emissive_texture {
+            emission *= scene.textures[t.texture as usize]
+                .sample(t.transform(uv(t.texcoord)))
+                .xyz();
+        }
+    }
+    Shading { albedo, emission }
+}
+
+/// The camera ray through pixel `(x, y)` for `sample`, jittered over the pixel (box filter).
+#[inline]
+pub fn camera_ray(ps: &PreparedScene, p: &KernelParams, x: u32, y: u32, rng: &Rng) -> Ray {
+    let px = x as f32 + rng.get(Dim::PIXEL_X);
+    let py = y as f32 + rng.get(Dim::PIXEL_Y);
+    Ray {
+        origin: ps.scene.camera.origin,
+        dir: ps
+            .scene
+            .camera
+            .direction(px, py, p.width, p.height)
+            .normalize(),
+        t_max: f32::INFINITY,
+    }
+}
+
+/// Radiance of one path through pixel `(x, y)`, sample index `sample`.
+pub fn trace_path(
+    ps: &PreparedScene,
+    p: &KernelParams,
+    x: u32,
+    y: u32,
+    sample: u32,
+    counts: &mut RayCounts,
+) -> Vec3 {
+    let pixel = y * p.width + x;
+    let rng = Rng::new(pixel, sample, p.seed);
+    let mut ray = camera_ray(ps, p, x, y, &rng);
+    counts.camera += 1;
+    let mut beta = Vec3::ONE;
+    let mut radiance = Vec3::ZERO;
+    let nee = p.estimator == Estimator::Nee && !ps.lights.is_empty();
+    let mut bounce = 0u32;
+    loop {
+        let Some(hit) = ps.bvh.intersect(&ray) else {
+            if let Some(sky) = p.sky {
+                radiance += beta * sky;
+            }
+            break;
+        };
+        let tri = hit.tri as usize;
+        let ng = ps.tri_normal[tri];
+        let front = ng.dot(ray.dir) < 0.0;
+        let mat = &ps.scene.materials[ps.scene.tri_material[tri] as usize];
+        let last = bounce + 1 >= p.max_depth;
+        let s = shade(ps, tri, hit.b1, hit.b2, !last);
+        if (bounce == 0 || !nee) && (front || mat.double_sided) {
+            radiance += beta * s.emission;
+        }
+        if last || s.albedo == Vec3::ZERO {
+            break;
+        }
+        // Shade on the side the ray arrived from: both faces reflect.
+        let n = if front { ng } else { -ng };
+        let [p0, p1, p2] = ps.scene.triangle(tri);
+        let hit_p = p0 * (1.0 - hit.b1 - hit.b2) + p1 * hit.b1 + p2 * hit.b2;
+        let origin = offset_ray_origin(hit_p, n);
+
+        if nee {
+            radiance +=
+                beta * sample_direct(ps, p, &rng, bounce, hit_p, origin, n, s.albedo, counts);
+        }
+
+        let (t, b) = frame_from_normal(n);
+        let local = cosine_hemisphere(
+            rng.get(Dim::at(bounce, Dim::BSDF_U)),
+            rng.get(Dim::at(bounce, Dim::BSDF_V)),
+        );
+        let dir = t * local.x + b * local.y + n * local.z;
+        // f·cosθ/pdf = (albedo/π)·cosθ / (cosθ/π) = albedo.
+        beta *= s.albedo;
+        if bounce + 1 >= RR_START_BOUNCE {
+            let survive = beta.max_element().min(1.0);
+            if survive < 1.0 {
+                if rng.get(Dim::at(bounce, Dim::ROULETTE)) >= survive {
+                    break;
+                }
+                beta /= survive;
+            }
+        }
+        ray = Ray {
+            origin,
+            dir,
+            t_max: f32::INFINITY,
+        };
+        counts.bounce += 1;
+        bounce += 1;
+    }
+    radiance
+}
+
+/// Next-event estimation at a surface point: returns the unweighted direct
+/// radiance `f·Le·cosθ·cosθ_l·A/(d²·p_pick)` (zero when occluded or facing away).
+#[allow(clippy::too_many_arguments)]
+#[inline]
+pub fn sample_direct(
+    ps: &PreparedScene,
+    p: &KernelParams,
+    rng: &Rng,
+    bounce: u32,
+    hit_p: Vec3,
+    origin: Vec3,
+    n: Vec3,
+    albedo: Vec3,
+    counts: &mut RayCounts,
+) -> Vec3 {
+    let Some((li, pick_pmf)) = ps.lights.pick(
+        p.light_pick,
+        hit_p,
+        rng.get(Dim::at(bounce, Dim::LIGHT_PICK)),
+    ) else {
+        return Vec3::ZERO;
+    };
+    let light = &ps.lights.lights[li];
+    let (q, b) = ps.lights.sample_point(
+        li,
+        rng.get(Dim::at(bounce, Dim::LIGHT_U)),
+        rng.get(Dim::at(bounce, Dim::LIGHT_V)),
+    );
+    let to_light = q - hit_p;
+    let d2 = to_light.length_squared();
+    if !(d2 > 0.0) {
+        return Vec3::ZERO;
+    }
+    let wi = to_light / d2.sqrt();
+    let cos_s = n.dot(wi);
+    let mut cos_l = -light.normal.dot(wi);
+    if light.double_sided {
+        cos_l = cos_l.abs();
+    }
+    if !(cos_s > 0.0 && cos_l > 0.0) {
+        return Vec3::ZERO;
+    }
+    let le = shade(ps, light.tri as usize, b.x, b.y, false).emission;
+    if le == Vec3::ZERO {
+        return Vec3::ZERO;
+    }
+    // Offset the light point off its surface towards the shading point, so the
+    // shadow ray ends before the light itself and needs no epsilon in t.
+    let ln = if light.normal.dot(wi) < 0.0 {
+        light.normal
+    } else {
+        -light.normal
+    };
+    let target = offset_ray_origin(q, ln);
+    counts.shadow += 1;
+    let shadow = Ray {
+        origin,
+        dir: target - origin,
+        t_max: 1.0,
+    };
+    if ps.bvh.occluded(&shadow) {
+        return Vec3::ZERO;
+    }
+    let pdf_solid_angle = pick_pmf * d2 / (light.area * cos_l);
+    albedo * FRAC_1_PI * le * (cos_s / pdf_solid_angle)
+}

@@ -1,0 +1,138 @@
+//! Progressive CPU rendering: passes of a few samples per pixel over 16×16
+//! tiles with rayon, until the sample count or the time budget is reached.
+//!
+//! Every pixel's samples are summed in sample order and every random number
+//! depends only on (pixel, sample, dimension, seed), so the image is the same
+//! bytes for any thread count and any pass schedule.
+
+use super::kernel::{trace_path, KernelParams, RayCounts};
+use crate::accum::Accumulator;
+use crate::render::{PreparedScene, Progress, StopReason};
+use rayon::prelude::*;
+use std::time::{Duration, Instant};
+
+const TILE: u32 = 16;
+
+/// What a CPU render did.
+#[derive(Clone, Debug, Default)]
+pub struct CpuRenderStats {
+    pub rays: RayCounts,
+    /// Samples whose radiance was NaN or infinite (dropped from the sums).
+    pub nonfinite_samples: u64,
+    pub seconds: f64,
+}
+
+struct TileResult {
+    x0: u32,
+    y0: u32,
+    w: u32,
+    h: u32,
+    sum: Vec<[f64; 3]>,
+    sum_sq: Vec<[f64; 3]>,
+    rays: RayCounts,
+    nonfinite: u64,
+}
+
+fn render_tile(
+    ps: &PreparedScene,
+    params: &KernelParams,
+    (x0, y0): (u32, u32),
+    samples: std::ops::Range<u32>,
+) -> TileResult {
+    let w = TILE.min(params.width - x0);
+    let h = TILE.min(params.height - y0);
+    let n = (w * h) as usize;
+    let mut sum = vec![[0f64; 3]; n];
+    let mut sum_sq = vec![[0f64; 3]; n];
+    let mut rays = RayCounts::default();
+    let mut nonfinite = 0;
+    for dy in 0..h {
+        for dx in 0..w {
+            let i = (dy * w + dx) as usize;
+            for s in samples.clone() {
+                let l = trace_path(ps, params, x0 + dx, y0 + dy, s, &mut rays);
+                if !l.is_finite() {
+                    nonfinite += 1;
+                    continue;
+                }
+                for c in 0..3 {
+                    let v = l[c] as f64;
+                    sum[i][c] += v;
+                    sum_sq[i][c] += v * v;
+                }
+            }
+        }
+    }
+    TileResult {
+        x0,
+        y0,
+        w,
+        h,
+        sum,
+        sum_sq,
+        rays,
+        nonfinite,
+    }
+}
+
+/// Renders into `acc` until `target_spp` samples per pixel are accumulated or
+/// `time_limit` passes (checked between passes), or `progress` asks to stop.
+pub fn render(
+    ps: &PreparedScene,
+    params: &KernelParams,
+    acc: &mut Accumulator,
+    target_spp: u32,
+    time_limit: Option<Duration>,
+    progress: &mut dyn Progress,
+) -> (CpuRenderStats, StopReason) {
+    let start = Instant::now();
+    let tiles: Vec<(u32, u32)> = (0..params.height.div_ceil(TILE))
+        .flat_map(|ty| (0..params.width.div_ceil(TILE)).map(move |tx| (tx * TILE, ty * TILE)))
+        .collect();
+    let mut stats = CpuRenderStats::default();
+    let mut pass_spp = 1u32;
+    let reason = loop {
+        if acc.spp >= target_spp {
+            break StopReason::SppReached;
+        }
+        let elapsed = start.elapsed();
+        if let Some(limit) = time_limit {
+            if elapsed >= limit {
+                break StopReason::TimeLimit;
+            }
+        }
+        if progress.should_stop() {
+            break StopReason::Interrupted;
+        }
+        let s0 = acc.spp;
+        let s1 = s0.saturating_add(pass_spp).min(target_spp);
+        let pass_start = Instant::now();
+        let results: Vec<TileResult> = tiles
+            .par_iter()
+            .map(|&t| render_tile(ps, params, t, s0..s1))
+            .collect();
+        for r in results {
+            for dy in 0..r.h {
+                for dx in 0..r.w {
+                    let src = (dy * r.w + dx) as usize;
+                    let dst = ((r.y0 + dy) * params.width + r.x0 + dx) as usize;
+                    acc.add(dst, r.sum[src], r.sum_sq[src]);
+                }
+            }
+            stats.rays.add(&r.rays);
+            stats.nonfinite_samples += r.nonfinite;
+        }
+        acc.spp = s1;
+        progress.update(acc.spp, target_spp, start.elapsed());
+        // Aim for passes of about half a second, and never run far past the budget.
+        let per_spp = pass_start.elapsed().as_secs_f64() / (s1 - s0) as f64;
+        let mut next = (0.5 / per_spp.max(1e-9)).clamp(1.0, 4096.0);
+        if let Some(limit) = time_limit {
+            let left = limit.saturating_sub(start.elapsed()).as_secs_f64();
+            next = next.min((left / per_spp.max(1e-9)).max(1.0));
+        }
+        pass_spp = next as u32;
+    };
+    stats.seconds = start.elapsed().as_secs_f64();
+    (stats, reason)
+}
