@@ -54,7 +54,10 @@ fn walk(dir: &Path, out: &mut Vec<PathBuf>) {
 /// Triangle counts of the flattened default scene, from INDEX.md.
 const EXPECTED_TRIANGLES: &[(&str, usize)] = &[
     ("CornellBox/glTF/cornellBox.gltf", 16_732),
-    ("EmissiveStrengthTest/glTF-Binary/EmissiveStrengthTest.glb", 90),
+    (
+        "EmissiveStrengthTest/glTF-Binary/EmissiveStrengthTest.glb",
+        90,
+    ),
     ("EmissiveStrengthTest/glTF/EmissiveStrengthTest.gltf", 90),
     ("LightsPunctualLamp/glTF/LightsPunctualLamp.gltf", 6_000),
     (
@@ -66,7 +69,10 @@ const EXPECTED_TRIANGLES: &[(&str, usize)] = &[
     ("ToyCar/glTF/ToyCar.gltf", 108_936),
     ("Triangle/glTF-Embedded/Triangle.gltf", 1),
     ("Triangle/glTF/Triangle.gltf", 1),
-    ("TriangleWithoutIndices/glTF-Embedded/TriangleWithoutIndices.gltf", 1),
+    (
+        "TriangleWithoutIndices/glTF-Embedded/TriangleWithoutIndices.gltf",
+        1,
+    ),
     ("TriangleWithoutIndices/glTF/TriangleWithoutIndices.gltf", 1),
     ("Box/glTF-Binary/Box.glb", 12),
     ("Box/glTF-Embedded/Box.gltf", 12),
@@ -74,7 +80,10 @@ const EXPECTED_TRIANGLES: &[(&str, usize)] = &[
     ("BoxInterleaved/glTF/BoxInterleaved.gltf", 12),
     ("BoxTextured/glTF-Embedded/BoxTextured.gltf", 12),
     ("BoxTextured/glTF/BoxTextured.gltf", 12),
-    ("SimpleSparseAccessor/glTF-Embedded/SimpleSparseAccessor.gltf", 12),
+    (
+        "SimpleSparseAccessor/glTF-Embedded/SimpleSparseAccessor.gltf",
+        12,
+    ),
     ("SimpleSparseAccessor/glTF/SimpleSparseAccessor.gltf", 12),
     ("SimpleMeshes/glTF/SimpleMeshes.gltf", 2),
     ("MeshPrimitiveModes/glTF/MeshPrimitiveModes.gltf", 16),
@@ -82,13 +91,22 @@ const EXPECTED_TRIANGLES: &[(&str, usize)] = &[
     ("MultipleScenes/glTF/MultipleScenes.gltf", 2),
     ("OrientationTest/glTF-Binary/OrientationTest.glb", 524),
     ("NegativeScaleTest/glTF-Binary/NegativeScaleTest.glb", 7_724),
-    ("RecursiveSkeletons/glTF-Binary/RecursiveSkeletons.glb", 6_384),
+    (
+        "RecursiveSkeletons/glTF-Binary/RecursiveSkeletons.glb",
+        6_384,
+    ),
     ("SimpleInstancing/glTF/SimpleInstancing.gltf", 1_500),
     ("MultiUVTest/glTF-Binary/MultiUVTest.glb", 12),
     ("TextureCoordinateTest/glTF/TextureCoordinateTest.gltf", 10),
-    ("TextureSettingsTest/glTF-Binary/TextureSettingsTest.glb", 72),
+    (
+        "TextureSettingsTest/glTF-Binary/TextureSettingsTest.glb",
+        72,
+    ),
     ("TextureTransformTest/glTF/TextureTransformTest.gltf", 24),
-    ("AnimatedMorphCube/glTF-Quantized/AnimatedMorphCube.gltf", 12),
+    (
+        "AnimatedMorphCube/glTF-Quantized/AnimatedMorphCube.gltf",
+        12,
+    ),
     ("AnimatedMorphCube/glTF/AnimatedMorphCube.gltf", 12),
     ("VertexColorTest/glTF-Binary/VertexColorTest.glb", 36),
     ("AlphaBlendModeTest/glTF-Binary/AlphaBlendModeTest.glb", 61),
@@ -176,7 +194,10 @@ fn box_variants_agree() {
         assert_eq!(b.triangle_count(), a.triangle_count(), "{other}");
         let (amin, amax) = bounds(&a);
         let (bmin, bmax) = bounds(&b);
-        assert!(close3(amin, bmin, 1e-6) && close3(amax, bmax, 1e-6), "{other}");
+        assert!(
+            close3(amin, bmin, 1e-6) && close3(amax, bmax, 1e-6),
+            "{other}"
+        );
     }
     // The Box is a unit cube rotated by its root node (Y-up from Z-up).
     let (min, max) = bounds(&a);
@@ -249,8 +270,7 @@ fn multiple_scenes_honours_scene_index() {
     // The same file with "scene": 0 gives the other scene's single triangle.
     let dir = tempfile::tempdir().unwrap();
     let src_dir = sample("MultipleScenes/glTF");
-    let mut doc: Value =
-        serde_json::from_slice(&std::fs::read(sample(rel)).unwrap()).unwrap();
+    let mut doc: Value = serde_json::from_slice(&std::fs::read(sample(rel)).unwrap()).unwrap();
     for b in doc["buffers"].as_array().unwrap() {
         if let Some(uri) = b["uri"].as_str() {
             if !uri.starts_with("data:") {
@@ -312,7 +332,10 @@ fn negative_scale_keeps_outward_winding() {
         let pts: Vec<glam::Vec3> = comp.iter().flat_map(|&t| s.triangle(t)).collect();
         let centre = pts.iter().copied().sum::<glam::Vec3>() / pts.len() as f32;
         let (lo, hi) = pts.iter().fold(
-            (glam::Vec3::splat(f32::INFINITY), glam::Vec3::splat(f32::NEG_INFINITY)),
+            (
+                glam::Vec3::splat(f32::INFINITY),
+                glam::Vec3::splat(f32::NEG_INFINITY),
+            ),
             |(lo, hi), &p| (lo.min(p), hi.max(p)),
         );
         let scale = f64::from((hi - lo).length()).powi(3);
@@ -321,7 +344,10 @@ fn negative_scale_keeps_outward_winding() {
             let [a, b, c] = s.triangle(t).map(|v| v - centre);
             vol += f64::from(a.dot(b.cross(c)));
         }
-        assert!(vol >= -1e-3 * scale, "component with inward winding: {vol} vs {scale}");
+        assert!(
+            vol >= -1e-3 * scale,
+            "component with inward winding: {vol} vs {scale}"
+        );
         // A sphere gives 8πr³ against (2√3·r)³, about 0.6.
         if vol > 0.1 * scale {
             positive += 1;
@@ -337,11 +363,7 @@ fn instancing_repeats_meshes() {
     assert_eq!(s.triangle_count(), 2);
     let (t0, t1) = (s.triangle(0), s.triangle(1));
     assert_ne!(t0, t1, "the second node has its own translation");
-    assert!(close3(
-        (t1[0] - t0[0]).to_array(),
-        [1.0, 0.0, 0.0],
-        1e-6
-    ));
+    assert!(close3((t1[0] - t0[0]).to_array(), [1.0, 0.0, 0.0], 1e-6));
 
     let s = load_sample("SimpleInstancing/glTF/SimpleInstancing.gltf");
     assert_eq!(s.triangle_count(), 125 * 12, "EXT_mesh_gpu_instancing");
@@ -354,7 +376,11 @@ fn cameras_pick_and_select() {
     assert!((s.camera.yfov - 0.7).abs() < 1e-6);
     assert!(close3(s.camera.origin.to_array(), [0.5, 0.5, 3.0], 1e-6));
     // glTF cameras look down −Z: the "back" column is +Z for an unrotated node.
-    assert!(close3(s.camera.world_from_camera.z_axis.to_array(), [0.0, 0.0, 1.0], 1e-6));
+    assert!(close3(
+        s.camera.world_from_camera.z_axis.to_array(),
+        [0.0, 0.0, 1.0],
+        1e-6
+    ));
 
     let s0 = with_camera(rel, "0").unwrap();
     assert_eq!(s0.camera, s.camera);
@@ -372,7 +398,11 @@ fn cameras_pick_and_select() {
     assert_eq!(c3i.camera, c3.camera);
     let m = c3.camera.world_from_camera;
     // Orthonormal even though the car's nodes are scaled.
-    for (a, b) in [(m.x_axis, m.y_axis), (m.y_axis, m.z_axis), (m.x_axis, m.z_axis)] {
+    for (a, b) in [
+        (m.x_axis, m.y_axis),
+        (m.y_axis, m.z_axis),
+        (m.x_axis, m.z_axis),
+    ] {
         assert!(a.dot(b).abs() < 1e-4);
     }
     for c in [m.x_axis, m.y_axis, m.z_axis] {
@@ -389,8 +419,15 @@ fn cornell_box_has_light_and_camera() {
         .materials
         .iter()
         .any(|m| m.emission.iter().any(|&e| e >= 10.0)));
-    assert!((s.camera.origin.z - 20.0).abs() < 0.05, "{:?}", s.camera.origin);
-    assert!(s.warnings.iter().any(|w| w.contains("approximated as diffuse")));
+    assert!(
+        (s.camera.origin.z - 20.0).abs() < 0.05,
+        "{:?}",
+        s.camera.origin
+    );
+    assert!(s
+        .warnings
+        .iter()
+        .any(|w| w.contains("approximated as diffuse")));
 }
 
 #[test]
@@ -420,12 +457,15 @@ fn texture_transform_is_applied() {
             .and_then(|m| m.base_color_texture)
             .unwrap_or_else(|| panic!("material {name}"))
     };
-    assert_eq!(tref("Offset U").uv_transform, [[1.0, 0.0, 0.5], [0.0, 1.0, 0.0]]);
+    assert_eq!(
+        tref("Offset U").uv_transform,
+        [[1.0, 0.0, 0.5], [0.0, 1.0, 0.0]]
+    );
     assert_eq!(tref("Correct").uv_transform, TextureRef::IDENTITY);
     let scale = tref("Scale").uv_transform;
     assert!((scale[0][0] - 1.5).abs() < 1e-6 && (scale[1][1] - 1.5).abs() < 1e-6);
     let rot = tref("Rotation").uv_transform;
-    assert!((rot[0][1] - 0.392_699_1f32.sin()).abs() < 1e-6);
+    assert!((rot[0][1] - std::f32::consts::FRAC_PI_8.sin()).abs() < 1e-6);
     assert!(s.features.textured);
     assert!(!s.textures.is_empty());
 }
@@ -450,9 +490,16 @@ fn vertex_colors_and_samplers() {
     assert!(s.colors.iter().flatten().all(|v| (0.0..=1.0).contains(v)));
 
     let s = load_sample("TextureSettingsTest/glTF-Binary/TextureSettingsTest.glb");
-    let modes: Vec<(WrapMode, WrapMode)> = s.textures.iter().map(|t| (t.wrap_s, t.wrap_t)).collect();
-    assert!(modes.contains(&(WrapMode::Repeat, WrapMode::ClampToEdge)), "{modes:?}");
-    assert!(modes.contains(&(WrapMode::MirroredRepeat, WrapMode::Repeat)), "{modes:?}");
+    let modes: Vec<(WrapMode, WrapMode)> =
+        s.textures.iter().map(|t| (t.wrap_s, t.wrap_t)).collect();
+    assert!(
+        modes.contains(&(WrapMode::Repeat, WrapMode::ClampToEdge)),
+        "{modes:?}"
+    );
+    assert!(
+        modes.contains(&(WrapMode::MirroredRepeat, WrapMode::Repeat)),
+        "{modes:?}"
+    );
     assert!(s.materials.iter().any(|m| m.double_sided));
     assert!(s.materials.iter().any(|m| !m.double_sided));
 }
@@ -492,7 +539,11 @@ fn quantized_matches_float_variant() {
     assert!(extent > 0.0);
     assert!(close3(qmin, fmin, 1e-3 * extent), "{qmin:?} vs {fmin:?}");
     assert!(close3(qmax, fmax, 1e-3 * extent), "{qmax:?} vs {fmax:?}");
-    assert!(q.warnings.iter().any(|w| w.contains("morph")), "{:?}", q.warnings);
+    assert!(
+        q.warnings.iter().any(|w| w.contains("morph")),
+        "{:?}",
+        q.warnings
+    );
 }
 
 // ------------------------------------------------------------ synthetic files
@@ -607,7 +658,10 @@ fn synthetic_valid_triangle_loads() {
 #[test]
 fn truncated_json_is_an_error() {
     let t = Tmp::new();
-    let p = t.write("t.gltf", br#"{"asset":{"version":"2.0"},"scenes":[{"nodes":["#);
+    let p = t.write(
+        "t.gltf",
+        br#"{"asset":{"version":"2.0"},"scenes":[{"nodes":["#,
+    );
     expect_err(load_path(&p, &LoadOptions::default()), &["JSON"]);
 }
 
@@ -708,7 +762,11 @@ fn index_out_of_range_is_an_error() {
 #[test]
 fn bad_base64_is_an_error() {
     let t = Tmp::new();
-    let d = doc(&TRI, &[0, 1, 2], "data:application/octet-stream;base64,@@not base64@@");
+    let d = doc(
+        &TRI,
+        &[0, 1, 2],
+        "data:application/octet-stream;base64,@@not base64@@",
+    );
     expect_err(t.load("b.gltf", &d), &["buffer 0", "base64"]);
 }
 
@@ -743,7 +801,10 @@ fn textured_doc(image_uri: &str) -> Value {
 fn image_that_is_not_an_image_is_an_error() {
     let t = Tmp::new();
     t.write("notimage.png", b"this is not a PNG");
-    expect_err(t.load("n.gltf", &textured_doc("notimage.png")), &["notimage.png", "image"]);
+    expect_err(
+        t.load("n.gltf", &textured_doc("notimage.png")),
+        &["notimage.png", "image"],
+    );
     expect_err(t.load("m.gltf", &textured_doc("gone.png")), &["gone.png"]);
 }
 
@@ -762,14 +823,25 @@ fn png_texture_decodes_srgb_once() {
         .unwrap();
     t.write("tex.png", &png);
     let s = t.load("t.gltf", &textured_doc("tex.png")).unwrap();
-    assert_eq!(s.textures.len(), 1, "base colour and emissive share one texture");
+    assert_eq!(
+        s.textures.len(),
+        1,
+        "base colour and emissive share one texture"
+    );
     let tex = &s.textures[0];
     assert_eq!((tex.width, tex.height), (2, 1));
     assert!(tex.nearest);
-    assert_eq!((tex.wrap_s, tex.wrap_t), (WrapMode::ClampToEdge, WrapMode::Repeat));
+    assert_eq!(
+        (tex.wrap_s, tex.wrap_t),
+        (WrapMode::ClampToEdge, WrapMode::Repeat)
+    );
     let p = tex.texels[0];
     assert_eq!(p[0], 1.0);
-    assert!((p[1] - 0.2158605).abs() < 1e-4, "sRGB 128 → linear 0.2159, got {}", p[1]);
+    assert!(
+        (p[1] - 0.2158605).abs() < 1e-4,
+        "sRGB 128 → linear 0.2159, got {}",
+        p[1]
+    );
     assert!((p[3] - 128.0 / 255.0).abs() < 1e-6, "alpha stays linear");
     assert_eq!(tex.texels[1], [0.0, 0.0, 1.0, 1.0]);
     let m = &s.materials[0];
@@ -806,14 +878,20 @@ fn uri_escaping_the_folder_needs_the_flag() {
     t.write("data.bin", &buffer(&TRI, &[0, 1, 2]));
     let d = doc(&TRI, &[0, 1, 2], "../data.bin");
     let p = t.write_json("sub/scene.gltf", &d);
-    let e = expect_err(load_path(&p, &LoadOptions::default()), &["../data.bin", "folder"]);
+    let e = expect_err(
+        load_path(&p, &LoadOptions::default()),
+        &["../data.bin", "folder"],
+    );
     assert!(matches!(e, SceneError::Invalid(_)));
     // Percent-encoded dots are still dots.
     let p2 = t.write_json("sub/enc.gltf", &doc(&TRI, &[0, 1, 2], "%2e%2e/data.bin"));
     expect_err(load_path(&p2, &LoadOptions::default()), &["folder"]);
     // Going down and up again stays inside.
     t.write("sub/in/data.bin", &buffer(&TRI, &[0, 1, 2]));
-    let p3 = t.write_json("sub/inside.gltf", &doc(&TRI, &[0, 1, 2], "in/../in/data.bin"));
+    let p3 = t.write_json(
+        "sub/inside.gltf",
+        &doc(&TRI, &[0, 1, 2], "in/../in/data.bin"),
+    );
     assert!(load_path(&p3, &LoadOptions::default()).is_ok());
 
     let allow = LoadOptions {
@@ -823,7 +901,10 @@ fn uri_escaping_the_folder_needs_the_flag() {
     assert_eq!(load_path(&p, &allow).unwrap().triangle_count(), 1);
 
     let abs = t.path("data.bin");
-    let p4 = t.write_json("sub/abs.gltf", &doc(&TRI, &[0, 1, 2], abs.to_str().unwrap()));
+    let p4 = t.write_json(
+        "sub/abs.gltf",
+        &doc(&TRI, &[0, 1, 2], abs.to_str().unwrap()),
+    );
     expect_err(load_path(&p4, &LoadOptions::default()), &["absolute"]);
     assert!(load_path(&p4, &allow).is_ok());
 }
@@ -832,7 +913,10 @@ fn uri_escaping_the_folder_needs_the_flag() {
 fn network_uri_is_refused() {
     let t = Tmp::new();
     let d = doc(&TRI, &[0, 1, 2], "https://example.com/data.bin");
-    expect_err(t.load("n.gltf", &d), &["https://example.com/data.bin", "https"]);
+    expect_err(
+        t.load("n.gltf", &d),
+        &["https://example.com/data.bin", "https"],
+    );
     let allow = LoadOptions {
         allow_external_uris: true,
         ..LoadOptions::default()
@@ -872,12 +956,19 @@ const TETRA: [[f32; 3]; 4] = [
 const TETRA_IDX: [u16; 12] = [0, 2, 1, 0, 1, 3, 0, 3, 2, 1, 2, 3];
 
 fn assert_outward(s: &Scene) {
-    let c = s.positions.iter().map(|&p| glam::Vec3::from(p)).sum::<glam::Vec3>()
+    let c = s
+        .positions
+        .iter()
+        .map(|&p| glam::Vec3::from(p))
+        .sum::<glam::Vec3>()
         / s.positions.len() as f32;
     for t in 0..s.triangle_count() {
         let [a, b, cc] = s.triangle(t);
         let n = (b - a).cross(cc - a);
-        assert!(n.dot((a + b + cc) / 3.0 - c) > 0.0, "triangle {t} faces inward");
+        assert!(
+            n.dot((a + b + cc) / 3.0 - c) > 0.0,
+            "triangle {t} faces inward"
+        );
     }
 }
 
@@ -886,7 +977,10 @@ fn mirrored_node_flips_winding() {
     let t = Tmp::new();
     let d = embedded_doc(&TETRA, &TETRA_IDX);
     assert_outward(&t.load("plain.gltf", &d).unwrap());
-    for (i, scale) in [[-1.0, 1.0, 1.0], [-1.0, -1.0, -1.0], [2.0, -0.5, 1.0]].iter().enumerate() {
+    for (i, scale) in [[-1.0, 1.0, 1.0], [-1.0, -1.0, -1.0], [2.0, -0.5, 1.0]]
+        .iter()
+        .enumerate()
+    {
         let mut d = embedded_doc(&TETRA, &TETRA_IDX);
         d["nodes"][0]["scale"] = json!(scale);
         let s = t.load(&format!("m{i}.gltf"), &d).unwrap();
@@ -898,7 +992,10 @@ fn mirrored_node_flips_winding() {
                         {"matrix": [1,0,0,0, 0,-1,0,0, 0,0,1,0, 3,0,0,1], "mesh": 0}]);
     let s = t.load("mm.gltf", &d).unwrap();
     assert_outward(&s);
-    assert!(s.positions.iter().all(|p| p[0] <= -2.0 + 1e-6), "parent·child order");
+    assert!(
+        s.positions.iter().all(|p| p[0] <= -2.0 + 1e-6),
+        "parent·child order"
+    );
 }
 
 #[test]
@@ -912,7 +1009,13 @@ fn strips_and_fans_keep_winding() {
         [1.0, 1.0, 0.0],
         [2.0, 0.0, 0.0],
     ];
-    let strip_ccw = [[0.0, 1.0, 0.0], [0.0, 0.0, 0.0], [1.0, 1.0, 0.0], [1.0, 0.0, 0.0], [2.0, 1.0, 0.0]];
+    let strip_ccw = [
+        [0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0],
+        [1.0, 1.0, 0.0],
+        [1.0, 0.0, 0.0],
+        [2.0, 1.0, 0.0],
+    ];
     let fan = [
         [0.0, 0.0, 0.0],
         [1.0, 0.0, 0.0],
@@ -920,7 +1023,11 @@ fn strips_and_fans_keep_winding() {
         [0.0, 1.0, 0.0],
         [-1.0, 1.0, 0.0],
     ];
-    for (name, pos, mode) in [("strip", strip_ccw, 5), ("fan", fan, 6), ("strip_cw", strip, 5)] {
+    for (name, pos, mode) in [
+        ("strip", strip_ccw, 5),
+        ("fan", fan, 6),
+        ("strip_cw", strip, 5),
+    ] {
         let mut d = embedded_doc(&pos, &[0, 1, 2, 3, 4]);
         d["meshes"][0]["primitives"][0]["mode"] = json!(mode);
         let s = t.load(&format!("{name}.gltf"), &d).unwrap();
@@ -980,7 +1087,10 @@ fn sparse_without_buffer_view_and_quantized_attributes() {
         "buffers": [{"uri": data_uri(&b), "byteLength": b.len()}]
     });
     let s = t.load("q.gltf", &d).unwrap();
-    assert_eq!(s.positions, vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [-1.0, 1.0, 0.0]]);
+    assert_eq!(
+        s.positions,
+        vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [-1.0, 1.0, 0.0]]
+    );
     assert_eq!(s.uv0, vec![[0.0, 0.0], [0.0, 0.0], [0.5, 0.25]]);
 
     // A sparse index past the accessor's count is an error.
@@ -1017,10 +1127,18 @@ fn materials_and_approximation_warning() {
     assert_eq!(lamp.base_color, [0.2, 0.3, 0.4, 1.0]);
     assert!(lamp.double_sided);
     assert!(s.materials.contains(&hemi::scene::Material::default()));
-    let w: Vec<&String> = s.warnings.iter().filter(|w| w.contains("approximated")).collect();
+    let w: Vec<&String> = s
+        .warnings
+        .iter()
+        .filter(|w| w.contains("approximated"))
+        .collect();
     assert_eq!(w.len(), 1, "{:?}", s.warnings);
     assert!(w[0].contains("alphaMode BLEND (1 material)"), "{}", w[0]);
-    assert!(w[0].contains("KHR_materials_sheen (1 material)"), "{}", w[0]);
+    assert!(
+        w[0].contains("KHR_materials_sheen (1 material)"),
+        "{}",
+        w[0]
+    );
     assert!(w[0].contains("metallic-roughness (1 material)"), "{}", w[0]);
     // Three primitives in three materials, so tri_material is per triangle.
     let mut mats = s.tri_material.clone();
@@ -1033,10 +1151,11 @@ fn explicit_camera_in_synthetic_file() {
     let t = Tmp::new();
     let mut d = embedded_doc(&TRI, &[0, 1, 2]);
     d["scenes"][0]["nodes"] = json!([0, 1, 2]);
+    let h = std::f32::consts::FRAC_1_SQRT_2;
     d["nodes"] = json!([
         {"mesh": 0},
         {"camera": 0, "translation": [0, 0, 5], "scale": [2, 2, 2]},
-        {"camera": 1, "translation": [1, 2, 3], "rotation": [0, 0.7071068, 0, 0.7071068]}
+        {"camera": 1, "translation": [1, 2, 3], "rotation": [0, h, 0, h]}
     ]);
     d["cameras"] = json!([
         {"type": "orthographic", "name": "ortho", "orthographic": {"xmag": 1, "ymag": 1, "zfar": 10, "znear": 0.1}},
@@ -1044,9 +1163,17 @@ fn explicit_camera_in_synthetic_file() {
     ]);
     let s = t.load("c.gltf", &d).unwrap();
     assert_eq!(s.camera.name, "side");
-    assert!(s.warnings.iter().any(|w| w.contains("non-perspective")), "{:?}", s.warnings);
+    assert!(
+        s.warnings.iter().any(|w| w.contains("non-perspective")),
+        "{:?}",
+        s.warnings
+    );
     // Rotated 90° about +Y: looking down world −X, so "back" is +X.
-    assert!(close3(s.camera.world_from_camera.z_axis.to_array(), [1.0, 0.0, 0.0], 1e-5));
+    assert!(close3(
+        s.camera.world_from_camera.z_axis.to_array(),
+        [1.0, 0.0, 0.0],
+        1e-5
+    ));
     assert!(close3(s.camera.origin.to_array(), [1.0, 2.0, 3.0], 1e-6));
     let p = t.write_json("c2.gltf", &d);
     let opts = LoadOptions {
@@ -1054,4 +1181,40 @@ fn explicit_camera_in_synthetic_file() {
         ..LoadOptions::default()
     };
     expect_err(load_path(&p, &opts), &["ortho", "perspective"]);
+}
+
+#[test]
+fn corrupted_files_never_panic() {
+    let t = Tmp::new();
+    let glb = std::fs::read(sample("Box/glTF-Binary/Box.glb")).unwrap();
+    let p = t.path("c.glb");
+    // Every truncation of the container: header, JSON chunk and BIN chunk.
+    let mut truncated_ok = 0;
+    for len in 0..glb.len() {
+        std::fs::write(&p, &glb[..len]).unwrap();
+        if load_path(&p, &LoadOptions::default()).is_ok() {
+            truncated_ok += 1;
+        }
+    }
+    // The header's length no longer matches, so every cut is refused.
+    assert_eq!(truncated_ok, 0, "truncated files loaded");
+    // Deterministic random byte corruption (xorshift), several bytes at a time.
+    let mut state = 0x9E37_79B9_7F4A_7C15u64;
+    let mut next = move || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        state
+    };
+    for _ in 0..1500 {
+        let mut bytes = glb.clone();
+        for _ in 0..1 + next() % 4 {
+            let at = (next() % bytes.len() as u64) as usize;
+            bytes[at] = next() as u8;
+        }
+        std::fs::write(&p, &bytes).unwrap();
+        if let Ok(s) = load_path(&p, &LoadOptions::default()) {
+            assert!(s.triangle_count() > 0);
+        }
+    }
 }

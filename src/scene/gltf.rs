@@ -220,7 +220,9 @@ impl<'a> Loader<'a> {
                 Some(uri) => loader.read_uri(uri, &what)?,
                 None => bin
                     .ok_or_else(|| {
-                        gltf_err(format!("{what} has no uri and the file has no GLB binary chunk"))
+                        gltf_err(format!(
+                            "{what} has no uri and the file has no GLB binary chunk"
+                        ))
                     })?
                     .to_vec(),
             };
@@ -257,12 +259,8 @@ impl<'a> Loader<'a> {
         }
         let path = self.resolve_uri(uri, what)?;
         std::fs::read(&path).map_err(|e| {
-            SceneError::Io(format!(
-                "{what}: cannot read '{}': {e}",
-                path.file_name()
-                    .map(|n| n.to_string_lossy().into_owned())
-                    .unwrap_or_else(|| uri.to_string())
-            ))
+            let shown = percent_encoding::percent_decode_str(uri).decode_utf8_lossy();
+            SceneError::Io(format!("{what}: cannot read '{shown}': {e}"))
         })
     }
 
@@ -367,7 +365,9 @@ impl<'a> Loader<'a> {
         let name = format!("{ctx}: accessor {index}");
         let comp = match acc.component_type {
             Checked::Valid(c) => c.0,
-            Checked::Invalid => return Err(gltf_err(format!("{name} has an invalid componentType"))),
+            Checked::Invalid => {
+                return Err(gltf_err(format!("{name} has an invalid componentType")))
+            }
         };
         let ncomp = match acc.type_ {
             Checked::Valid(Type::Scalar) => 1,
@@ -444,7 +444,10 @@ impl<'a> Loader<'a> {
                 })?;
             let icomp = match sparse.indices.component_type {
                 Checked::Valid(c)
-                    if matches!(c.0, ComponentType::U8 | ComponentType::U16 | ComponentType::U32) =>
+                    if matches!(
+                        c.0,
+                        ComponentType::U8 | ComponentType::U16 | ComponentType::U32
+                    ) =>
                 {
                     c.0
                 }
@@ -465,11 +468,14 @@ impl<'a> Loader<'a> {
                 .and_then(|n| voff.checked_add(n).map(|end| (voff, end)))
                 .and_then(|(s, e)| vdata.get(s..e))
                 .ok_or_else(|| gltf_err(format!("{sname}: values run past their bufferView")))?;
-            for (ib, vb) in idx_bytes.chunks_exact(isize).zip(val_bytes.chunks_exact(elem)) {
+            for (ib, vb) in idx_bytes
+                .chunks_exact(isize)
+                .zip(val_bytes.chunks_exact(elem))
+            {
                 let target = decode(icomp, ib) as usize;
                 let slots = target
                     .checked_mul(ncomp)
-                    .and_then(|s| values.get_mut(s..s + ncomp))
+                    .and_then(|s| values.get_mut(s..s.checked_add(ncomp)?))
                     .ok_or_else(|| {
                         gltf_err(format!(
                             "{sname}: index {target} is out of range ({count} elements)"
@@ -801,6 +807,9 @@ impl<'a> Loader<'a> {
                 "{ctx}: baseColorFactor or emission is not finite"
             )));
         }
+        // Negative factors are invalid glTF and would mean negative albedo or radiance.
+        let base_color = base_color.map(|c| c.max(0.0));
+        let emission = emission.map(|e| e.max(0.0));
 
         let mut approx: Vec<String> = Vec::new();
         if pbr.metallic_roughness_texture.is_some()
@@ -890,9 +899,10 @@ impl<'a> Loader<'a> {
         let (wrap_s, wrap_t, nearest) = match tex.sampler {
             Some(s) => {
                 let s = s.value();
-                let sampler = root.samplers.get(s).ok_or_else(|| {
-                    gltf_err(format!("texture {ti}: sampler {s} does not exist"))
-                })?;
+                let sampler = root
+                    .samplers
+                    .get(s)
+                    .ok_or_else(|| gltf_err(format!("texture {ti}: sampler {s} does not exist")))?;
                 (
                     wrap_mode(sampler.wrap_s),
                     wrap_mode(sampler.wrap_t),
@@ -935,7 +945,11 @@ impl<'a> Loader<'a> {
                 img.uri
                     .as_ref()
                     .filter(|u| !u.starts_with("data:"))
-                    .map(|u| percent_encoding::percent_decode_str(u).decode_utf8_lossy().into_owned())
+                    .map(|u| {
+                        percent_encoding::percent_decode_str(u)
+                            .decode_utf8_lossy()
+                            .into_owned()
+                    })
             })
             .unwrap_or_else(|| format!("image {ii}"));
         let what = format!("image {ii} ('{label}')");
@@ -1084,10 +1098,17 @@ impl<'a> Loader<'a> {
                 detail.join(", ")
             ));
         }
-        if self.morph_meshes > 0 || self.skinned_nodes > 0 {
+        let mut posed = Vec::new();
+        if self.morph_meshes > 0 {
+            posed.push(format!("morph targets on {} mesh(es)", self.morph_meshes));
+        }
+        if self.skinned_nodes > 0 {
+            posed.push(format!("skins on {} node(s)", self.skinned_nodes));
+        }
+        if !posed.is_empty() {
             self.scene.warnings.push(format!(
-                "rendered in the rest pose: morph targets ignored on {} mesh(es), skins ignored on {} node(s)",
-                self.morph_meshes, self.skinned_nodes
+                "rendered in the rest pose, ignoring {}",
+                posed.join(" and ")
             ));
         }
         if !self.approximations.is_empty() {
@@ -1112,9 +1133,10 @@ impl<'a> Loader<'a> {
             .as_ref()
             .is_some_and(|e| e.others.contains_key("KHR_lights_punctual"));
         if lights {
-            self.scene
-                .warnings
-                .push("KHR_lights_punctual lights are ignored (only emissive surfaces light the scene)".into());
+            self.scene.warnings.push(
+                "KHR_lights_punctual lights are ignored (only emissive surfaces light the scene)"
+                    .into(),
+            );
         }
     }
 
@@ -1186,7 +1208,9 @@ fn make_camera(ci: usize, cam: &json::camera::Camera, world: Mat4) -> Result<Cam
     let name = cam.name.clone().unwrap_or_else(|| format!("camera {ci}"));
     let yfov = cam.perspective.as_ref().map_or(0.0, |p| p.yfov);
     if !(yfov.is_finite() && yfov > 0.0 && yfov < std::f32::consts::PI) {
-        return Err(gltf_err(format!("camera {ci}: yfov {yfov} is out of range")));
+        return Err(gltf_err(format!(
+            "camera {ci}: yfov {yfov} is out of range"
+        )));
     }
     let origin = world.w_axis.truncate();
     let y = world.y_axis.truncate();
