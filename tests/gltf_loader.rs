@@ -656,6 +656,20 @@ fn synthetic_valid_triangle_loads() {
 }
 
 #[test]
+fn json_with_byte_order_mark_loads() {
+    let t = Tmp::new();
+    let mut bytes = b"\xEF\xBB\xBF".to_vec();
+    bytes.extend(serde_json::to_vec(&embedded_doc(&TRI, &[0, 1, 2])).unwrap());
+    let p = t.write("bom.gltf", &bytes);
+    assert_eq!(
+        load_path(&p, &LoadOptions::default())
+            .unwrap()
+            .triangle_count(),
+        1
+    );
+}
+
+#[test]
 fn truncated_json_is_an_error() {
     let t = Tmp::new();
     let p = t.write(
@@ -848,6 +862,16 @@ fn png_texture_decodes_srgb_once() {
     assert_eq!(m.base_color_texture.unwrap().texture, 0);
     assert_eq!(m.emissive_texture.unwrap().texture, 0);
     assert!(s.features.textured);
+
+    // KHR_texture_transform's texCoord overrides the textureInfo's.
+    let mut d = textured_doc("tex.png");
+    d["materials"][0]["emissiveTexture"]["extensions"] =
+        json!({"KHR_texture_transform": {"texCoord": 1, "scale": [2.0, 3.0]}});
+    let s = t.load("tt.gltf", &d).unwrap();
+    let e = s.materials[0].emissive_texture.unwrap();
+    assert_eq!(e.texcoord, 1);
+    assert_eq!(e.uv_transform, [[2.0, 0.0, 0.0], [0.0, 3.0, 0.0]]);
+    assert_eq!(s.materials[0].base_color_texture.unwrap().texcoord, 0);
 }
 
 #[test]

@@ -76,6 +76,10 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<Scene, SceneError> {
     } else {
         (bytes.as_slice(), None)
     };
+    // The spec lets readers ignore a UTF-8 byte order mark; serde_json would reject it.
+    let json_bytes = json_bytes
+        .strip_prefix(b"\xEF\xBB\xBF")
+        .unwrap_or(json_bytes);
     let root = json::Root::from_slice(json_bytes)
         .map_err(|e| gltf_err(format!("cannot parse the JSON: {e}")))?;
     if let Some(ext) = root
