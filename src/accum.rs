@@ -68,19 +68,21 @@ impl Accumulator {
         self.sample_variance(i, c) / self.spp.max(1) as f64
     }
 
-    /// Mean over all pixels and channels, and its standard error (pixels are
-    /// independent, so the variances of their means add).
+    /// Mean over all pixels and channels, and a standard error for it. Pixels are
+    /// independent, so within a channel the variances of their means add; the
+    /// three channels of one path are correlated (fully, in a grey scene), so
+    /// their standard errors are averaged rather than added in quadrature,
+    /// which bounds the true one from above.
     pub fn image_mean(&self) -> (f64, f64) {
-        let n = (self.sum.len() * 3) as f64;
+        let pixels = self.sum.len() as f64;
         let spp = self.spp.max(1) as f64;
-        let mean: f64 = self.sum.iter().flatten().sum::<f64>() / spp / n;
-        let mut var = 0.0;
-        for i in 0..self.sum.len() {
-            for c in 0..3 {
-                var += self.variance_of_mean(i, c);
-            }
+        let mean: f64 = self.sum.iter().flatten().sum::<f64>() / spp / (3.0 * pixels);
+        let mut se = 0.0;
+        for c in 0..3 {
+            let var: f64 = (0..self.sum.len()).map(|i| self.variance_of_mean(i, c)).sum();
+            se += var.sqrt() / pixels / 3.0;
         }
-        (mean, var.sqrt() / n)
+        (mean, se)
     }
 
     pub fn pixel_mean(&self, i: usize) -> Vec3 {

@@ -5,19 +5,20 @@
 //!   It is what `hemi render` renders when no scene is given.
 //! * `cornell-multilight` — the same box lit by five lights of different sizes,
 //!   colours and powers, for testing light selection.
-//! * `furnace` — a closed cube, albedo 0.5 and emission 1 on every face, seen
+//! * `furnace` — a closed geodesic sphere, albedo 0.5 and emission 1 on every face, seen
 //!   from inside: every pixel's expected radiance is `Le/(1−a) = 2`.
 
 use super::{Camera, Material, Scene, SceneError};
 use glam::Vec3;
 
-pub const NAMES: [&str; 3] = ["cornell", "cornell-multilight", "furnace"];
+pub const NAMES: [&str; 4] = ["cornell", "cornell-multilight", "furnace", "furnace-cube"];
 
 pub fn by_name(name: &str) -> Result<Scene, SceneError> {
     match name {
         "cornell" => Ok(cornell_box()),
         "cornell-multilight" => Ok(cornell_multilight()),
         "furnace" => Ok(furnace(0.5, 1.0)),
+        "furnace-cube" => Ok(furnace_cube(0.5, 1.0)),
         _ => Err(SceneError::Invalid(format!(
             "unknown built-in scene '{name}' (known: {})",
             NAMES.join(", ")
@@ -262,52 +263,96 @@ pub fn cornell_multilight() -> Scene {
     b.finish(cornell_camera())
 }
 
-/// A closed unit cube, every face wound to face inwards, with albedo `albedo`
+/// A closed geodesic sphere of radius 1 (an icosahedron subdivided
+/// `FURNACE_SUBDIVISIONS` times: 1280 triangles, so the clustered light picker is
+/// exercised too), every triangle wound to face the centre, with albedo `albedo`
 /// and emitted radiance `emission` everywhere, viewed from its centre. The
 /// radiance in every direction is `emission / (1 − albedo)`.
+///
+/// A sphere rather than a cube: at a cube's edges and corners the NEE integrand
+/// `cosθ·cosθ_l/d²` is singular, its variance is infinite, and a finite-sample
+/// mean sits visibly below the true one. On a finely tessellated sphere adjacent
+/// faces are nearly coplanar, which suppresses that singularity (`furnace_cube`
+/// keeps the cube for the stress suite).
 pub fn furnace(albedo: f32, emission: f32) -> Scene {
     let mut b = Builder::new("builtin:furnace");
-    let m = b.material(Material {
+    let m = b.material(furnace_material(albedo, emission));
+    let (verts, tris) = icosphere(FURNACE_SUBDIVISIONS);
+    let ids: Vec<u32> = verts.iter().map(|&p| b.vertex(p)).collect();
+    for [i, j, k] in tris {
+        // icosphere() winds outwards; swap to face the centre.
+        b.scene.indices.push([ids[i as usize], ids[k as usize], ids[j as usize]]);
+        b.scene.tri_material.push(m);
+    }
+    let cam = Camera::look_at(Vec3::ZERO, Vec3::new(0.3, 0.2, -1.0), Vec3::Y, 90f32.to_radians());
+    b.finish(cam)
+}
+
+pub const FURNACE_SUBDIVISIONS: u32 = 3;
+
+fn furnace_material(albedo: f32, emission: f32) -> Material {
+    Material {
         name: "furnace".into(),
         base_color: [albedo, albedo, albedo, 1.0],
         emission: [emission; 3],
         ..Material::default()
-    });
+    }
+}
+
+/// A unit icosphere: vertices on the sphere, triangles wound counter-clockwise seen from outside.
+pub fn icosphere(subdivisions: u32) -> (Vec<Vec3>, Vec<[u32; 3]>) {
+    let t = (1.0 + 5f32.sqrt()) / 2.0;
+    let mut verts: Vec<Vec3> = [
+        (-1.0, t, 0.0), (1.0, t, 0.0), (-1.0, -t, 0.0), (1.0, -t, 0.0),
+        (0.0, -1.0, t), (0.0, 1.0, t), (0.0, -1.0, -t), (0.0, 1.0, -t),
+        (t, 0.0, -1.0), (t, 0.0, 1.0), (-t, 0.0, -1.0), (-t, 0.0, 1.0),
+    ]
+    .iter()
+    .map(|&(x, y, z)| Vec3::new(x, y, z).normalize())
+    .collect();
+    let mut tris: Vec<[u32; 3]> = vec![
+        [0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11],
+        [1, 5, 9], [5, 11, 4], [11, 10, 2], [10, 7, 6], [7, 1, 8],
+        [3, 9, 4], [3, 4, 2], [3, 2, 6], [3, 6, 8], [3, 8, 9],
+        [4, 9, 5], [2, 4, 11], [6, 2, 10], [8, 6, 7], [9, 8, 1],
+    ];
+    for _ in 0..subdivisions {
+        let mut mid = std::collections::HashMap::new();
+        let mut midpoint = |a: u32, b: u32, verts: &mut Vec<Vec3>| -> u32 {
+            *mid.entry((a.min(b), a.max(b))).or_insert_with(|| {
+                verts.push((verts[a as usize] + verts[b as usize]).normalize());
+                (verts.len() - 1) as u32
+            })
+        };
+        let mut next = Vec::with_capacity(tris.len() * 4);
+        for [a, b, c] in tris {
+            let ab = midpoint(a, b, &mut verts);
+            let bc = midpoint(b, c, &mut verts);
+            let ca = midpoint(c, a, &mut verts);
+            next.extend([[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]);
+        }
+        tris = next;
+    }
+    (verts, tris)
+}
+
+/// The closed unit cube version of [`furnace`], kept for the stress suite: its
+/// edges make the NEE estimator's variance infinite (see [`furnace`]).
+pub fn furnace_cube(albedo: f32, emission: f32) -> Scene {
+    let mut b = Builder::new("builtin:furnace-cube");
+    let m = b.material(furnace_material(albedo, emission));
     let c = |x: f32, y: f32, z: f32| Vec3::new(x, y, z) - Vec3::splat(0.5);
     let faces = [
-        (
-            [c(0., 0., 0.), c(1., 0., 0.), c(1., 0., 1.), c(0., 0., 1.)],
-            Vec3::Y,
-        ),
-        (
-            [c(0., 1., 0.), c(1., 1., 0.), c(1., 1., 1.), c(0., 1., 1.)],
-            -Vec3::Y,
-        ),
-        (
-            [c(0., 0., 0.), c(0., 1., 0.), c(0., 1., 1.), c(0., 0., 1.)],
-            Vec3::X,
-        ),
-        (
-            [c(1., 0., 0.), c(1., 1., 0.), c(1., 1., 1.), c(1., 0., 1.)],
-            -Vec3::X,
-        ),
-        (
-            [c(0., 0., 0.), c(1., 0., 0.), c(1., 1., 0.), c(0., 1., 0.)],
-            Vec3::Z,
-        ),
-        (
-            [c(0., 0., 1.), c(1., 0., 1.), c(1., 1., 1.), c(0., 1., 1.)],
-            -Vec3::Z,
-        ),
+        ([c(0., 0., 0.), c(1., 0., 0.), c(1., 0., 1.), c(0., 0., 1.)], Vec3::Y),
+        ([c(0., 1., 0.), c(1., 1., 0.), c(1., 1., 1.), c(0., 1., 1.)], -Vec3::Y),
+        ([c(0., 0., 0.), c(0., 1., 0.), c(0., 1., 1.), c(0., 0., 1.)], Vec3::X),
+        ([c(1., 0., 0.), c(1., 1., 0.), c(1., 1., 1.), c(1., 0., 1.)], -Vec3::X),
+        ([c(0., 0., 0.), c(1., 0., 0.), c(1., 1., 0.), c(0., 1., 0.)], Vec3::Z),
+        ([c(0., 0., 1.), c(1., 0., 1.), c(1., 1., 1.), c(0., 1., 1.)], -Vec3::Z),
     ];
     for (q, inward) in faces {
         b.quad(q, inward, m);
     }
-    let cam = Camera::look_at(
-        Vec3::ZERO,
-        Vec3::new(0.3, 0.2, -1.0),
-        Vec3::Y,
-        90f32.to_radians(),
-    );
+    let cam = Camera::look_at(Vec3::ZERO, Vec3::new(0.3, 0.2, -1.0), Vec3::Y, 90f32.to_radians());
     b.finish(cam)
 }

@@ -1,0 +1,177 @@
+//! Render tests with known answers and statistical comparisons, through the
+//! library API. Thresholds:
+//! * image means: |z| < 4 (two-sided p ≈ 6e-5 per comparison; about 20
+//!   comparisons here, so a correct renderer fails one with probability ~1e-3);
+//! * per-pixel z-tests against a high-spp reference: family-wise α = 0.01, Šidák-corrected over every
+//!   pixel and channel tested.
+//! All renders use fixed seeds, so every outcome is reproducible.
+
+mod common;
+use common::{mean_z, prepared, render_acc, pixel_z_min_p};
+use hemi::cpu::kernel::Estimator;
+use hemi::lights::LightPick;
+use hemi::render::RenderSettings;
+use hemi::scene::builtin;
+
+const Z_MAX: f64 = 4.0;
+
+fn settings(w: u32, h: u32, spp: u32, seed: u32) -> RenderSettings {
+    RenderSettings {
+        width: w,
+        height: h,
+        spp,
+        seed,
+        ..RenderSettings::default()
+    }
+}
+
+const CONFIGS: [(Estimator, LightPick); 4] = [
+    (Estimator::Naive, LightPick::Power),
+    (Estimator::Nee, LightPick::Uniform),
+    (Estimator::Nee, LightPick::Power),
+    (Estimator::Nee, LightPick::Contribution),
+];
+
+#[test]
+fn furnace_matches_le_over_one_minus_albedo() {
+    // Closed box, emission Le = 1 and albedo a everywhere: L = Le / (1 − a).
+    for albedo in [0.5f32, 0.8] {
+        let ps = prepared(builtin::furnace(albedo, 1.0));
+        let expected = 1.0 / (1.0 - albedo as f64);
+        for (estimator, light_pick) in CONFIGS {
+            let s = RenderSettings {
+                estimator,
+                light_pick,
+                max_depth: 200,
+                ..settings(24, 24, 64, 11)
+            };
+            let acc = render_acc(&ps, &s);
+            let (mean, se) = acc.image_mean();
+            let z = (mean - expected) / se;
+            println!("furnace a={albedo} {estimator:?}/{light_pick:?}: mean {mean:.5} ± {se:.5} (expected {expected}), z = {z:.2}");
+            assert!(se > 0.0 && se < 0.02 * expected, "standard error {se} is implausible");
+            assert!(z.abs() < Z_MAX, "furnace mean {mean} vs {expected}: z = {z}");
+        }
+    }
+}
+
+#[test]
+fn max_depth_counts_path_segments() {
+    // In the furnace with albedo a, paths of at most d segments give
+    // Le·(1 + a + … + a^(d−1)): depth 1 sees only emission, 2 adds direct light.
+    let a = 0.5f64;
+    let ps = prepared(builtin::furnace(a as f32, 1.0));
+    for depth in [1u32, 2, 3, 5] {
+        let expected: f64 = (0..depth).map(|k| a.powi(k as i32)).sum();
+        for (estimator, light_pick) in [CONFIGS[0], CONFIGS[2]] {
+            let s = RenderSettings {
+                estimator,
+                light_pick,
+                max_depth: depth,
+                ..settings(16, 16, 64, 5)
+            };
+            let acc = render_acc(&ps, &s);
+            let (mean, se) = acc.image_mean();
+            let z = if se > 0.0 { (mean - expected) / se } else { (mean - expected) / 1e-12 };
+            println!("depth {depth} {estimator:?}: {mean:.5} ± {se:.5}, expected {expected}");
+            assert!(z.abs() < Z_MAX || (mean - expected).abs() < 1e-6, "depth {depth}: {mean} vs {expected}");
+        }
+    }
+}
+
+#[test]
+fn all_estimators_agree_on_the_multilight_box() {
+    // Naive, and NEE with every light-pick strategy, are all unbiased: their
+    // image means agree pairwise with a high-spp NEE reference.
+    let ps = prepared(builtin::cornell_multilight());
+    let reference = render_acc(
+        &ps,
+        &RenderSettings {
+            light_pick: LightPick::Power,
+            ..settings(24, 24, 512, 99)
+        },
+    );
+    for (estimator, light_pick) in CONFIGS {
+        let spp = if estimator == Estimator::Naive { 512 } else { 128 };
+        let acc = render_acc(
+            &ps,
+            &RenderSettings {
+                estimator,
+                light_pick,
+                ..settings(24, 24, spp, 3)
+            },
+        );
+        let z = mean_z(&acc, &reference);
+        println!("{estimator:?}/{light_pick:?}: mean {:.5} ± {:.5}, ref {:.5}, z = {z:.2}", acc.image_mean().0, acc.image_mean().1, reference.image_mean().0);
+        assert!(z.abs() < Z_MAX, "{estimator:?}/{light_pick:?} disagrees with the reference: z = {z}");
+    }
+}
+
+#[test]
+fn cornell_low_spp_agrees_with_high_spp_per_pixel() {
+    let ps = prepared(builtin::cornell_box());
+    let low = render_acc(&ps, &settings(32, 32, 64, 1));
+    let high = render_acc(&ps, &settings(32, 32, 1024, 2));
+    let (min_p, threshold, worst) = pixel_z_min_p(&low, &high, 0.01);
+    println!("cornell per-pixel z: min p = {min_p:.2e}, Šidák threshold = {threshold:.2e}, worst pixel {worst}");
+    assert!(min_p > threshold, "pixel {worst} differs: p = {min_p} < {threshold}");
+}
+
+#[test]
+fn per_pixel_test_detects_a_biased_render() {
+    // The comparison must be able to fail: a render with one bounce less is darker.
+    let ps = prepared(builtin::cornell_box());
+    let full = render_acc(&ps, &settings(32, 32, 256, 1));
+    let truncated = render_acc(
+        &ps,
+        &RenderSettings {
+            max_depth: 2,
+            ..settings(32, 32, 256, 2)
+        },
+    );
+    let (min_p, threshold, _) = pixel_z_min_p(&full, &truncated, 0.01);
+    assert!(min_p < threshold, "direct-only render passed as equal to full GI (min p = {min_p})");
+}
+
+#[test]
+fn same_seed_same_bytes_for_any_thread_count() {
+    let ps = prepared(builtin::cornell_multilight());
+    let run = |threads: usize, seed: u32| {
+        let s = RenderSettings {
+            threads: Some(threads),
+            light_pick: LightPick::Contribution,
+            ..settings(40, 24, 6, seed)
+        };
+        render_acc(&ps, &s)
+    };
+    let one = run(1, 7);
+    let two = run(2, 7);
+    let bits = |a: &hemi::accum::Accumulator| -> Vec<u64> { a.sum.iter().chain(&a.sum_sq).flatten().map(|v| v.to_bits()).collect() };
+    assert_eq!(bits(&one), bits(&two), "1 and 2 threads differ");
+    let dir = tempfile::tempdir().unwrap();
+    let (pa, pb) = (dir.path().join("a.pfm"), dir.path().join("b.pfm"));
+    hemi::image_io::write_image(&pa, 40, 24, &one.mean(), 0.0).unwrap();
+    hemi::image_io::write_image(&pb, 40, 24, &two.mean(), 0.0).unwrap();
+    assert_eq!(std::fs::read(&pa).unwrap(), std::fs::read(&pb).unwrap());
+    let other = run(2, 8);
+    assert_ne!(bits(&one), bits(&other), "a different seed gave the same image");
+}
+
+#[test]
+fn time_limit_stops_progressive_rendering() {
+    let ps = prepared(builtin::cornell_box());
+    let s = RenderSettings {
+        spp: u32::MAX,
+        time_limit: Some(std::time::Duration::from_millis(700)),
+        ..settings(64, 64, 1, 0)
+    };
+    let start = std::time::Instant::now();
+    let (acc, report) = hemi::render::render(&ps, &s, &mut hemi::render::NoProgress).unwrap();
+    let took = start.elapsed().as_secs_f64();
+    println!("time limit 0.7 s: {} spp in {took:.2} s", acc.spp);
+    assert!(acc.spp >= 1);
+    assert_eq!(report.spp, acc.spp);
+    assert_eq!(report.stop_reason, hemi::render::StopReason::TimeLimit);
+    // A pass is sized to end by the budget; allow one pass of slack on a loaded machine.
+    assert!(took < 2.5, "rendered {took} s against a 0.7 s budget");
+}

@@ -1,0 +1,262 @@
+//! Chi-square tests for every sampling routine the tracer uses. Each test
+//! draws from a fixed seed, so it is deterministic; the threshold p > 1e-4
+//! gives a false-failure rate of 1e-4 per test for a correct sampler, while a
+//! wrong density (e.g. uniform instead of cosine) gives p ≈ 0 at these counts.
+
+mod common;
+use common::chi2_test;
+use glam::Vec3;
+use hemi::lights::{LightList, LightPick};
+use hemi::sampling::rng::{rand_f32, SeqRng};
+use hemi::sampling::{cosine_hemisphere, cosine_hemisphere_pdf, frame_from_normal, uniform_triangle, Distribution1D};
+use std::f64::consts::PI;
+
+const P_MIN: f64 = 1e-4;
+
+#[test]
+fn cosine_hemisphere_matches_cos_over_pi() {
+    // Bins uniform in cosθ and φ; the expected probability of a bin comes from
+    // integrating cosθ/π over it analytically, independent of the sampler.
+    let (nc, np) = (10usize, 16usize);
+    let mut counts = vec![0u64; nc * np];
+    let mut rng = SeqRng::new(1, 7);
+    let n = 1_000_000;
+    for _ in 0..n {
+        let w = cosine_hemisphere(rng.next_f32(), rng.next_f32());
+        assert!((w.length() - 1.0).abs() < 1e-5, "not unit: {w:?}");
+        assert!(w.z >= 0.0);
+        let ci = ((w.z as f64 * nc as f64) as usize).min(nc - 1);
+        let phi = (w.y as f64).atan2(w.x as f64).rem_euclid(2.0 * PI);
+        let pi_ = ((phi / (2.0 * PI) * np as f64) as usize).min(np - 1);
+        counts[ci * np + pi_] += 1;
+    }
+    let mut probs = Vec::new();
+    for ci in 0..nc {
+        let (c0, c1) = (ci as f64 / nc as f64, (ci + 1) as f64 / nc as f64);
+        for _ in 0..np {
+            // ∫∫ cosθ/π dω over the bin = (Δφ/π)·(c1² − c0²)/2.
+            probs.push((2.0 * PI / np as f64) / PI * (c1 * c1 - c0 * c0) / 2.0);
+        }
+    }
+    let (stat, df, p) = chi2_test(&counts, &probs);
+    println!("cosine hemisphere: chi2 = {stat:.1}, df = {df}, p = {p:.3}");
+    assert!(p > P_MIN, "cosine sampling fails chi-square: p = {p}");
+    assert!((cosine_hemisphere_pdf(1.0) as f64 - 1.0 / PI).abs() < 1e-7);
+    assert_eq!(cosine_hemisphere_pdf(-0.5), 0.0);
+}
+
+#[test]
+fn uniform_hemisphere_is_rejected_by_the_cosine_test() {
+    // The test above must be able to fail: feed it uniformly distributed directions.
+    let (nc, np) = (10usize, 16usize);
+    let mut counts = vec![0u64; nc * np];
+    let mut rng = SeqRng::new(2, 7);
+    for _ in 0..200_000 {
+        let z = rng.next_f64();
+        let phi = 2.0 * PI * rng.next_f64();
+        let ci = ((z * nc as f64) as usize).min(nc - 1);
+        counts[ci * np + ((phi / (2.0 * PI) * np as f64) as usize).min(np - 1)] += 1;
+    }
+    let mut probs = Vec::new();
+    for ci in 0..nc {
+        let (c0, c1) = (ci as f64 / nc as f64, (ci + 1) as f64 / nc as f64);
+        probs.extend(std::iter::repeat_n((c1 * c1 - c0 * c0) / np as f64, np));
+    }
+    let (_, _, p) = chi2_test(&counts, &probs);
+    assert!(p < 1e-12, "the chi-square harness failed to reject a wrong density (p = {p})");
+}
+
+#[test]
+fn frame_is_orthonormal() {
+    let mut rng = SeqRng::new(3, 1);
+    for _ in 0..10_000 {
+        let n = Vec3::new(rng.next_f32() * 2.0 - 1.0, rng.next_f32() * 2.0 - 1.0, rng.next_f32() * 2.0 - 1.0).normalize();
+        let (t, b) = frame_from_normal(n);
+        assert!(t.dot(b).abs() < 1e-5 && t.dot(n).abs() < 1e-5 && b.dot(n).abs() < 1e-5);
+        assert!((t.cross(b) - n).length() < 1e-4);
+    }
+}
+
+#[test]
+fn uniform_triangle_is_uniform_in_area() {
+    // A skewed 3D triangle split into k² congruent sub-triangles of equal area;
+    // barycentrics are recovered from the 3D point, not taken from the sampler.
+    let (p0, p1, p2) = (Vec3::new(0.3, -1.0, 2.0), Vec3::new(4.0, 0.5, 1.0), Vec3::new(-0.7, 2.5, -1.5));
+    let k = 8usize;
+    let mut counts = vec![0u64; k * k];
+    let mut rng = SeqRng::new(4, 7);
+    let (e1, e2) = (p1 - p0, p2 - p0);
+    let (d11, d12, d22) = (e1.dot(e1) as f64, e1.dot(e2) as f64, e2.dot(e2) as f64);
+    let det = d11 * d22 - d12 * d12;
+    for _ in 0..640_000 {
+        let b = uniform_triangle(rng.next_f32(), rng.next_f32());
+        let q = p0 + b.x * e1 + b.y * e2 - p0;
+        let (q1, q2) = (q.dot(e1) as f64, q.dot(e2) as f64);
+        let u = ((d22 * q1 - d12 * q2) / det).clamp(0.0, 1.0 - 1e-12);
+        let v = ((d11 * q2 - d12 * q1) / det).clamp(0.0, 1.0 - 1e-12);
+        assert!(u + v <= 1.0 + 1e-4, "outside the triangle: {u} {v}");
+        let (i, j) = ((u * k as f64) as usize, (v * k as f64) as usize);
+        let (fu, fv) = (u * k as f64 - i as f64, v * k as f64 - j as f64);
+        // Cell (i, j) holds a lower and (if i + j < k − 1) an upper sub-triangle.
+        let upper = fu + fv > 1.0;
+        let cell = sub_triangle_index(i, j, upper, k);
+        counts[cell.min(k * k - 1)] += 1;
+    }
+    let probs = vec![1.0 / (k * k) as f64; k * k];
+    let (stat, df, p) = chi2_test(&counts, &probs);
+    println!("uniform triangle: chi2 = {stat:.1}, df = {df}, p = {p:.3}");
+    assert!(p > P_MIN, "triangle sampling fails chi-square: p = {p}");
+}
+
+/// Numbers the k² sub-triangles of a k-subdivided triangle: lower triangles of
+/// cell (i, j) with i + j ≤ k − 1, upper ones with i + j ≤ k − 2.
+fn sub_triangle_index(i: usize, j: usize, upper: bool, k: usize) -> usize {
+    let lower_count = k * (k + 1) / 2;
+    let rank = |i: usize, j: usize, width: usize| -> usize {
+        // Row i has (width − i) cells; rows before i hold Σ (width − r).
+        (0..i).map(|r| width - r).sum::<usize>() + j
+    };
+    if upper && i + j < k - 1 {
+        lower_count + rank(i, j, k - 1)
+    } else {
+        rank(i, j.min(k - 1 - i), k)
+    }
+}
+
+#[test]
+fn distribution_frequencies_match_the_seed_example() {
+    // The seed's four potential contributions.
+    let d = Distribution1D::new(&[0.01, 5.02, 2.77, 0.59]).unwrap();
+    let expected: Vec<f64> = [0.01, 5.02, 2.77, 0.59].iter().map(|w| w / 8.39).collect();
+    for (i, e) in expected.iter().enumerate() {
+        assert!((d.pmf(i) as f64 - e).abs() < 1e-6);
+    }
+    let mut counts = [0u64; 4];
+    let mut rng = SeqRng::new(5, 7);
+    for _ in 0..1_000_000 {
+        counts[d.sample_discrete(rng.next_f32()).0] += 1;
+    }
+    let (stat, df, p) = chi2_test(&counts, &expected);
+    println!("seed lights: counts {counts:?}, chi2 = {stat:.2}, df = {df}, p = {p:.3}");
+    assert!(p > P_MIN);
+}
+
+#[test]
+fn distribution_never_picks_zero_bins() {
+    let mut rng = SeqRng::new(6, 7);
+    let weights: Vec<f32> = (0..1000).map(|i| if i % 7 == 0 || i > 990 { 0.0 } else { rng.next_f32() }).collect();
+    let d = Distribution1D::new(&weights).unwrap();
+    let mut counts = vec![0u64; 1000];
+    for _ in 0..2_000_000 {
+        let (i, pmf, r) = d.sample_discrete(rng.next_f32());
+        assert!(weights[i] > 0.0, "picked empty bin {i}");
+        assert!((0.0..1.0).contains(&r));
+        assert!((pmf - d.pmf(i)).abs() < 1e-9);
+        counts[i] += 1;
+    }
+    // Extreme inputs: u = 0 and the largest u below 1.
+    assert!(weights[d.find(0.0)] > 0.0);
+    assert!(weights[d.find(1.0 - f32::EPSILON / 2.0)] > 0.0);
+    let probs: Vec<f64> = (0..1000).map(|i| d.pmf(i) as f64).collect();
+    let (stat, df, p) = chi2_test(&counts, &probs);
+    println!("1000-bin distribution: chi2 = {stat:.1}, df = {df}, p = {p:.3}");
+    assert!(p > P_MIN);
+    assert!(Distribution1D::new(&[0.0, 0.0]).is_none());
+    assert!(Distribution1D::new(&[1.0, f32::NAN]).is_none());
+    assert!(Distribution1D::new(&[]).is_none());
+}
+
+#[test]
+fn rng_is_uniform_and_dimensions_are_independent() {
+    // 2D histogram of consecutive dimensions of one path over many pixels.
+    let k = 16usize;
+    let mut counts = vec![0u64; k * k];
+    for pixel in 0..100_000u32 {
+        for dim in [0u32, 5] {
+            let a = rand_f32(pixel, 3, dim, 42);
+            let b = rand_f32(pixel, 3, dim + 1, 42);
+            assert!((0.0..1.0).contains(&a));
+            counts[(a * k as f32) as usize * k + (b * k as f32) as usize] += 1;
+        }
+    }
+    let (stat, df, p) = chi2_test(&counts, &vec![1.0 / (k * k) as f64; k * k]);
+    println!("rng pairs: chi2 = {stat:.1}, df = {df}, p = {p:.3}");
+    assert!(p > P_MIN);
+    // Same inputs, same number; any input changed, a different stream.
+    assert_eq!(rand_f32(1, 2, 3, 4), rand_f32(1, 2, 3, 4));
+    assert_ne!(rand_f32(1, 2, 3, 4), rand_f32(1, 2, 3, 5));
+}
+
+#[test]
+fn light_pick_frequencies_match_their_pmf() {
+    // Every pick strategy at several shading points of the multi-light box: the
+    // frequency of each light must match the probability the picker reports.
+    let scene = hemi::scene::builtin::cornell_multilight();
+    let lights = LightList::build(&scene);
+    assert!(lights.len() >= 10);
+    let points = [Vec3::new(0.278, 0.01, 0.3), Vec3::new(0.05, 0.4, 0.5), Vec3::new(0.5, 0.54, 0.1)];
+    for mode in [LightPick::Uniform, LightPick::Power, LightPick::Contribution] {
+        for p in points {
+            let mut counts = vec![0u64; lights.len()];
+            let mut pmf = vec![0f64; lights.len()];
+            let mut rng = SeqRng::new(8, 1);
+            let n = 400_000;
+            let mut none = 0;
+            for _ in 0..n {
+                match lights.pick(mode, p, rng.next_f32()) {
+                    Some((i, q)) => {
+                        counts[i] += 1;
+                        if pmf[i] == 0.0 {
+                            pmf[i] = q as f64;
+                        }
+                        assert!((pmf[i] - q as f64).abs() < 1e-5, "pmf of light {i} varies with u");
+                    }
+                    None => none += 1,
+                }
+            }
+            assert_eq!(none, 0, "{mode:?}: no light picked at {p:?}");
+            let total: f64 = pmf.iter().sum();
+            assert!((total - 1.0).abs() < 1e-3, "{mode:?}: picked pmfs sum to {total}");
+            let (stat, df, pv) = chi2_test(&counts, &pmf);
+            println!("{mode:?} at {p:?}: chi2 = {stat:.1}, df = {df}, p = {pv:.3}");
+            assert!(pv > P_MIN, "{mode:?} frequencies disagree with pmf");
+        }
+    }
+}
+
+#[test]
+fn clustered_contribution_pick_keeps_every_light_reachable() {
+    // More lights than candidates: a strip of 200 small emitters of varied power.
+    let mut scene = hemi::scene::builtin::furnace(0.5, 0.0);
+    let m = scene.materials.len() as u32;
+    scene.materials.push(hemi::scene::Material { emission: [1.0, 1.0, 1.0], ..Default::default() });
+    let mut rng = SeqRng::new(9, 1);
+    for i in 0..200 {
+        let x = -0.45 + 0.0045 * i as f32;
+        let s = 0.001 + 0.003 * rng.next_f32();
+        let base = scene.positions.len() as u32;
+        for p in [[x, 0.49, 0.0], [x + s, 0.49, 0.0], [x, 0.49, s]] {
+            scene.positions.push(p);
+            scene.uv0.push([0.0; 2]);
+            scene.uv1.push([0.0; 2]);
+            scene.colors.push([1.0; 4]);
+        }
+        scene.indices.push([base, base + 1, base + 2]);
+        scene.tri_material.push(m);
+    }
+    let lights = LightList::build(&scene);
+    assert_eq!(lights.len(), 200);
+    assert_eq!(lights.clusters.len(), hemi::lights::MAX_CANDIDATES);
+    let p = Vec3::new(0.1, -0.4, 0.0);
+    let mut counts = vec![0u64; 200];
+    let mut pmf = vec![0f64; 200];
+    for _ in 0..2_000_000 {
+        let (i, q) = lights.pick(LightPick::Contribution, p, rng.next_f32()).unwrap();
+        counts[i] += 1;
+        pmf[i] = q as f64;
+    }
+    assert!(counts.iter().all(|&c| c > 0), "some light was never picked");
+    let (stat, df, pv) = chi2_test(&counts, &pmf);
+    println!("clustered: chi2 = {stat:.1}, df = {df}, p = {pv:.3}");
+    assert!(pv > P_MIN);
+}
