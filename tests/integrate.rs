@@ -288,10 +288,11 @@ fn stratified_estimators_reject_bad_counts() {
 
 /// Mean |error| over 2000 runs at n = 16·2^k, k = 0..6.
 fn error_curve<E: Fn(usize, &mut SeqRng) -> f64>(seed: u32, e: E) -> Vec<(f64, f64)> {
+    let r = eq3_ref();
     (0..7)
         .map(|k| {
             let n = 16usize << k;
-            let s = runs(2000, seed + k as u32, |g| (e(n, g) - eq3_ref()).abs());
+            let s = runs(2000, seed + k as u32, |g| (e(n, g) - r).abs());
             (n as f64, s.mean())
         })
         .collect()
@@ -351,12 +352,13 @@ fn a_pdf_close_to_f_beats_the_uniform_pdf() {
     // (each mean known to ≈ 1.7 %; a factor of 2 is required).
     let (f, d) = (functions::eq5, functions::DOMAIN_2D);
     let tab2 = Tabulated2::from_function(d, 16, 16, 0.01, f).unwrap();
+    let r5 = eq5_ref();
     let e_uni = runs(2000, 33, |g| {
-        (est::mc_importance_2d(f, &UniformPdf2(d), 64, g) - eq5_ref()).abs()
+        (est::mc_importance_2d(f, &UniformPdf2(d), 64, g) - r5).abs()
     })
     .mean();
     let e_tab = runs(2000, 34, |g| {
-        (est::mc_importance_2d(f, &tab2, 64, g) - eq5_ref()).abs()
+        (est::mc_importance_2d(f, &tab2, 64, g) - r5).abs()
     })
     .mean();
     assert!(e_tab * 2.0 < e_uni, "tabulated {e_tab} vs uniform {e_uni}");

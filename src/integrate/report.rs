@@ -55,7 +55,8 @@ pub struct FunctionInfo {
     pub reference: f64,
     pub reference_error_bound: f64,
     pub formula: &'static str,
-    pub domain: [Interval; 2],
+    /// One interval per dimension.
+    pub domain: Vec<Interval>,
     /// Equation 5 only: the formula exactly as printed (`sin(x²/6)`) and its integral.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub as_printed: Option<AsPrinted>,
@@ -549,7 +550,7 @@ pub fn build(cfg: &Config) -> Report {
             reference: eq3.value,
             reference_error_bound: eq3.error_bound,
             formula: "|sin(x/2 + pi/2) tan(x/27) + sin(3/5 x^2) + 4/(x + pi + 1) - 1|",
-            domain: [functions::DOMAIN, functions::DOMAIN],
+            domain: vec![functions::DOMAIN],
             as_printed: None,
         },
     );
@@ -557,7 +558,7 @@ pub fn build(cfg: &Config) -> Report {
         reference: eq5.value,
         reference_error_bound: eq5.error_bound,
         formula: "|sin(x/2 + pi/2) tan(x/27) + sin(3/5 x^2) + 4/(x + pi + 1) - 1| |sin(1.1 y) cos(2.3 x)|",
-        domain: [functions::DOMAIN, functions::DOMAIN],
+        domain: vec![functions::DOMAIN, functions::DOMAIN],
         as_printed: Some(AsPrinted {
             formula: "|sin(x/2 + pi/2) tan(x/27) + sin(1/6 x^2) + 4/(x + pi + 1) - 1| |sin(1.1 y) cos(2.3 x)|",
             reference: eq5p.value,
