@@ -26,6 +26,9 @@ struct Cli {
 enum Command {
     /// Render a scene (the built-in Cornell box when none is given).
     Render(RenderArgs),
+    /// The seed's part one: Riemann sums, Monte Carlo, stratification and
+    /// importance sampling on Equations 3 and 5, against precise references.
+    Integrate(hemi::integrate::cli::IntegrateArgs),
     /// List the Vulkan devices and whether each supports ray query.
     Info {
         #[arg(long)]
@@ -243,6 +246,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Render(a) => cmd_render(a),
+        Command::Integrate(a) => hemi::integrate::cli::run(&a),
         Command::Info { json } => cmd_info(json),
     };
     match result {

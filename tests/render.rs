@@ -110,8 +110,8 @@ fn all_estimators_agree_on_the_multilight_box() {
 #[test]
 fn cornell_low_spp_agrees_with_high_spp_per_pixel() {
     let ps = prepared(builtin::cornell_box());
-    let low = render_acc(&ps, &settings(32, 32, 64, 1));
-    let high = render_acc(&ps, &settings(32, 32, 1024, 2));
+    let low = render_acc(&ps, &settings(24, 24, 256, 1));
+    let high = render_acc(&ps, &settings(24, 24, 2048, 2));
     let (min_p, threshold, worst) = pixel_z_min_p(&low, &high, 0.01);
     println!("cornell per-pixel z: min p = {min_p:.2e}, Šidák threshold = {threshold:.2e}, worst pixel {worst}");
     assert!(min_p > threshold, "pixel {worst} differs: p = {min_p} < {threshold}");
