@@ -1,0 +1,141 @@
+//! The `hemi` binary end to end: outputs, JSON, and clean failures (a non-zero
+//! exit, one message naming the file and the problem, no panic, no output file).
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn hemi(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_hemi"))
+        .args(args)
+        .env("RUST_BACKTRACE", "0")
+        .output()
+        .expect("run hemi")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn assert_clean_failure(o: &Output, needles: &[&str]) {
+    let err = stderr(o);
+    assert!(!o.status.success(), "expected failure, got success: {err}");
+    assert_eq!(o.status.code(), Some(1), "exit code (a panic exits 101): {err}");
+    assert!(!err.contains("panicked"), "panic: {err}");
+    for n in needles {
+        assert!(err.contains(n), "message should mention {n:?}: {err}");
+    }
+}
+
+fn files_in(dir: &Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    v.sort();
+    v
+}
+
+#[test]
+fn renders_the_default_scene_to_every_format_with_a_json_report() {
+    let dir = tempfile::tempdir().unwrap();
+    let outs: Vec<String> = ["png", "exr", "hdr", "pfm"]
+        .iter()
+        .map(|e| dir.path().join(format!("c.{e}")).display().to_string())
+        .collect();
+    let mut args = vec!["render", "--spp", "4", "--width", "48", "--height", "32", "--json"];
+    for o in &outs {
+        args.extend(["-o", o.as_str()]);
+    }
+    let o = hemi(&args);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).expect("stdout is one JSON object");
+    assert_eq!(j["backend"], "cpu");
+    assert_eq!(j["width"], 48);
+    assert_eq!(j["height"], 32);
+    assert_eq!(j["spp"], 4);
+    assert_eq!(j["scene"], "builtin:cornell");
+    assert!(j["triangles"].as_u64().unwrap() > 30);
+    assert_eq!(j["lights"], 2);
+    assert!(j["rays"]["total"].as_u64().unwrap() >= 48 * 32 * 4);
+    assert_eq!(j["rays"]["camera"].as_u64().unwrap(), 48 * 32 * 4);
+    assert!(j["rays"]["per_second"].as_f64().unwrap() > 0.0);
+    assert!(j["bvh"]["nodes"].as_u64().is_some());
+    for k in ["load", "bvh_build", "render"] {
+        assert!(j["seconds"][k].as_f64().is_some(), "seconds.{k}");
+    }
+    // Only the four images: no temp files left behind.
+    assert_eq!(files_in(dir.path()), vec!["c.exr", "c.hdr", "c.pfm", "c.png"]);
+    let png = image::open(&outs[0]).unwrap();
+    assert_eq!((png.width(), png.height()), (48, 32));
+    let exr = image::open(&outs[1]).unwrap().into_rgb32f();
+    let (w, h, pfm) = hemi::image_io::read_pfm(Path::new(&outs[3])).unwrap();
+    assert_eq!((w, h), (48, 32));
+    // EXR and PFM hold the same linear values.
+    for (i, p) in exr.pixels().enumerate() {
+        for c in 0..3 {
+            assert!((p.0[c] - pfm[i][c]).abs() <= 1e-6 * pfm[i][c].abs().max(1.0));
+        }
+    }
+}
+
+#[test]
+fn bad_output_paths_fail_before_rendering() {
+    let dir = tempfile::tempdir().unwrap();
+    let bad_ext = dir.path().join("x.bmp").display().to_string();
+    let o = hemi(&["render", "--spp", "1", "-o", &bad_ext]);
+    assert_clean_failure(&o, &["x.bmp", "extension"]);
+    let missing = dir.path().join("no/such/dir/x.png").display().to_string();
+    let o = hemi(&["render", "--spp", "1", "-o", &missing]);
+    assert_clean_failure(&o, &["x.png", "does not exist"]);
+    assert!(files_in(dir.path()).is_empty(), "{:?}", files_in(dir.path()));
+}
+
+#[test]
+fn bad_scenes_and_flags_fail_cleanly_without_output() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out.png").display().to_string();
+    let missing = dir.path().join("nothing.gltf").display().to_string();
+    assert_clean_failure(&hemi(&["render", &missing, "-o", &out]), &["nothing.gltf"]);
+    let junk = dir.path().join("junk.gltf");
+    std::fs::write(&junk, b"{ not json").unwrap();
+    assert_clean_failure(&hemi(&["render", junk.to_str().unwrap(), "-o", &out]), &["junk.gltf"]);
+    assert_clean_failure(&hemi(&["render", "builtin:nope", "-o", &out]), &["builtin:nope", "unknown"]);
+    assert_clean_failure(&hemi(&["render", "--spp", "0", "-o", &out]), &["spp"]);
+    assert_clean_failure(&hemi(&["render", "--width", "100000", "--height", "100000", "-o", &out]), &["too large"]);
+    assert_clean_failure(&hemi(&["render", "--backend", "vulkan", "-o", &out]), &["Vulkan"]);
+    // clap rejects malformed numbers with its own exit code 2.
+    let o = hemi(&["render", "--time-limit", "NaN", "-o", &out]);
+    assert!(!o.status.success() && !stderr(&o).contains("panicked"));
+    let o = hemi(&["render", "--sky", "1,-2,3", "-o", &out]);
+    assert!(!o.status.success() && !stderr(&o).contains("panicked"));
+    assert!(files_in(dir.path()).iter().all(|f| f == "junk.gltf"), "{:?}", files_in(dir.path()));
+}
+
+#[test]
+fn time_limit_reports_the_samples_done() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("t.pfm").display().to_string();
+    let o = hemi(&["render", "--time-limit", "0.5", "--width", "32", "--height", "32", "--json", "-o", &out]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert!(j["spp"].as_u64().unwrap() >= 1);
+    assert_eq!(j["stop_reason"], "time_limit");
+}
+
+#[test]
+fn info_lists_devices_or_says_there_is_no_loader() {
+    let o = hemi(&["info"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = format!("{}{}", String::from_utf8_lossy(&o.stdout), stderr(&o));
+    assert!(text.contains("ray query") || text.contains("no Vulkan loader"), "{text}");
+}
+
+#[test]
+fn integrate_reproduces_the_reference_values() {
+    let o = hemi(&["integrate", "--json", "--runs", "50"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let eq3 = j["functions"]["eq3"]["reference"].as_f64().unwrap();
+    assert!((eq3 - 3.12970).abs() < 5e-6, "{eq3}");
+    assert!(!j["rows"].as_array().unwrap().is_empty());
+}
