@@ -1,1 +1,127 @@
-//! bvh (in progress)
+//! Bounding volume hierarchy over the scene's triangles.
+//!
+//! ```no_run
+//! use glam::Vec3;
+//! use hemi::bvh::Bvh;
+//! use hemi::geometry::Ray;
+//! let tris: Vec<[Vec3; 3]> = vec![[Vec3::ZERO, Vec3::X, Vec3::Y]];
+//! let bvh = Bvh::build(&tris);
+//! let ray = Ray { origin: Vec3::new(0.2, 0.2, 1.0), dir: -Vec3::Z, t_max: f32::INFINITY };
+//! if let Some(hit) = bvh.intersect(&ray) {
+//!     assert_eq!(hit.tri, 0);
+//! }
+//! assert!(bvh.occluded(&ray));
+//! ```
+//!
+//! * [`node`]: the 32-byte [`Node`] (GPU-compatible layout).
+//! * [`build`]: binned-SAH, parallel, deterministic construction.
+//! * [`traverse`]: closest-hit and any-hit CPU traversal.
+//!
+//! `nodes` and `tri_order` are plain arrays meant to be uploaded to the GPU
+//! unchanged (`bytemuck::cast_slice`). An empty scene gives empty arrays
+//! (no root node), which the traversal treats as "hits nothing"; a GPU
+//! uploader must bind a dummy buffer and skip traversal in that case.
+
+pub mod build;
+pub mod node;
+pub mod traverse;
+
+pub use build::{BuildParams, C_ISECT, C_TRAV, MAX_LEAF_SIZE};
+pub use node::Node;
+pub use traverse::Hit;
+
+use glam::Vec3;
+
+/// A BVH over a triangle list, with the triangles' vertices copied in leaf order.
+#[derive(Clone, Debug)]
+pub struct Bvh {
+    /// Flat nodes; root at 0, siblings adjacent. Empty for an empty scene.
+    pub nodes: Vec<Node>,
+    /// Leaf ranges index this; it maps to original triangle indices.
+    pub tri_order: Vec<u32>,
+    /// `tris[i]` is the input triangle `tri_order[i]`, so a leaf's triangles
+    /// are contiguous in memory.
+    pub tris: Vec<[Vec3; 3]>,
+}
+
+/// Summary numbers of a built BVH (for logs and `--stats` output).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct BvhStats {
+    pub nodes: usize,
+    pub leaves: usize,
+    /// Depth of the deepest leaf; the root has depth 0.
+    pub max_depth: u32,
+    pub sah_cost: f32,
+    pub max_leaf_size: u32,
+}
+
+impl Bvh {
+    /// Builds with the default [`BuildParams`]. `tris` is indexed by original
+    /// triangle id; [`Hit::tri`] refers to that index.
+    pub fn build(tris: &[[Vec3; 3]]) -> Bvh {
+        Bvh::build_with(tris, &BuildParams::default())
+    }
+
+    /// Builds with explicit tunables (for experiments and benchmarks).
+    pub fn build_with(tris: &[[Vec3; 3]], params: &BuildParams) -> Bvh {
+        let built = build::build(tris, params);
+        let tris = built
+            .tri_order
+            .iter()
+            .map(|&i| tris[i as usize])
+            .collect();
+        Bvh {
+            nodes: built.nodes,
+            tri_order: built.tri_order,
+            tris,
+        }
+    }
+
+    /// SAH cost with [`C_TRAV`] and [`C_ISECT`]:
+    /// `Σ_interior C_trav·A(n)/A(root) + Σ_leaves C_isect·count·A(n)/A(root)`.
+    /// Zero for an empty BVH; if the root has zero area every ratio is taken as 1.
+    pub fn sah_cost(&self) -> f32 {
+        self.stats().sah_cost
+    }
+
+    /// Node and leaf counts, depth, SAH cost and largest leaf, in one walk.
+    pub fn stats(&self) -> BvhStats {
+        let mut s = BvhStats {
+            nodes: self.nodes.len(),
+            leaves: 0,
+            max_depth: 0,
+            sah_cost: 0.0,
+            max_leaf_size: 0,
+        };
+        let Some(root) = self.nodes.first() else {
+            return s;
+        };
+        let root_area = root.bounds().area() as f64;
+        let rel = |n: &Node| {
+            if root_area > 0.0 {
+                n.bounds().area() as f64 / root_area
+            } else {
+                1.0
+            }
+        };
+        // Accumulate in f64: millions of small terms.
+        let mut cost = 0.0f64;
+        let mut stack = vec![(0usize, 0u32)];
+        while let Some((i, depth)) = stack.pop() {
+            let n = &self.nodes[i];
+            if n.is_leaf() {
+                s.leaves += 1;
+                s.max_depth = s.max_depth.max(depth);
+                s.max_leaf_size = s.max_leaf_size.max(n.count);
+                cost += C_ISECT as f64 * n.count as f64 * rel(n);
+            } else {
+                cost += C_TRAV as f64 * rel(n);
+                let c = n.left_first as usize;
+                stack.push((c + 1, depth + 1));
+                stack.push((c, depth + 1));
+            }
+        }
+        s.sah_cost = cost as f32;
+        s
+    }
+}

@@ -1,0 +1,449 @@
+//! BVH tests: traversal against brute force, structural invariants,
+//! determinism across thread counts, and SAH quality against a median split.
+
+use glam::Vec3;
+use hemi::bvh::{Bvh, Node, C_ISECT, C_TRAV};
+use hemi::geometry::{intersect_triangle, Aabb, Ray, RayPrecomp};
+use hemi::sampling::rng::SeqRng;
+
+type Tri = [Vec3; 3];
+
+fn v3(r: &mut SeqRng) -> Vec3 {
+    Vec3::new(r.next_f32(), r.next_f32(), r.next_f32())
+}
+
+/// `n` triangles with vertices around random centres in `[0, 1)^3`, of size `size`.
+fn soup(n: usize, size: f32, seed: u32) -> Vec<Tri> {
+    let mut r = SeqRng::new(1, seed);
+    (0..n)
+        .map(|_| {
+            let c = v3(&mut r);
+            let mut o = || (v3(&mut r) - 0.5) * size;
+            [c + o(), c + o(), c + o()]
+        })
+        .collect()
+}
+
+/// Long, nearly collinear triangles.
+fn slivers(n: usize, seed: u32) -> Vec<Tri> {
+    let mut r = SeqRng::new(2, seed);
+    (0..n)
+        .map(|_| {
+            let a = v3(&mut r);
+            let b = v3(&mut r);
+            let m = 0.5 * (a + b) + (v3(&mut r) - 0.5) * 1e-4;
+            [a, b, m]
+        })
+        .collect()
+}
+
+/// Axis-aligned unit-grid quads (two triangles each) in planes x = i, y = j, z = k:
+/// many hits exactly on box faces and shared edges.
+fn axis_grid(n: i32) -> Vec<Tri> {
+    let mut tris = Vec::new();
+    for i in 0..n {
+        for j in 0..n {
+            let (a, b) = (i as f32, j as f32);
+            for axis in 0..3 {
+                let p = |u: f32, v: f32| {
+                    let w = ((i + j) % n) as f32;
+                    match axis {
+                        0 => Vec3::new(w, u, v),
+                        1 => Vec3::new(u, w, v),
+                        _ => Vec3::new(u, v, w),
+                    }
+                };
+                tris.push([p(a, b), p(a + 1.0, b), p(a + 1.0, b + 1.0)]);
+                tris.push([p(a, b), p(a + 1.0, b + 1.0), p(a, b + 1.0)]);
+            }
+        }
+    }
+    tris
+}
+
+fn bounds(tris: &[Tri]) -> Aabb {
+    let mut b = Aabb::EMPTY;
+    for t in tris {
+        for &p in t {
+            b.grow(p);
+        }
+    }
+    b
+}
+
+/// Random rays for a scene with bounds `b`: inside and outside origins, random
+/// and axis-aligned directions (zero components), origins exactly on the faces
+/// of the root box and of other nodes' boxes, finite and infinite `t_max`.
+fn rays(bvh: &Bvh, b: Aabb, n: usize, seed: u32) -> Vec<Ray> {
+    let mut r = SeqRng::new(3, seed);
+    let ext = b.diagonal().max(Vec3::splat(1e-3));
+    let axis_dirs = [
+        Vec3::X,
+        -Vec3::X,
+        Vec3::Y,
+        -Vec3::Y,
+        Vec3::Z,
+        -Vec3::Z,
+        Vec3::new(1.0, 1.0, 0.0),
+        Vec3::new(0.0, -1.0, 1.0),
+        Vec3::new(-1.0, 0.0, 1.0),
+    ];
+    (0..n)
+        .map(|i| {
+            let u = v3(&mut r);
+            let mut origin = match i % 3 {
+                0 => b.min + u * ext,                       // inside
+                1 => b.min - ext + u * 3.0 * ext,           // around
+                _ => b.center() + (u - 0.5) * 10.0 * ext, // far
+            };
+            let mut dir = if i % 4 == 0 {
+                axis_dirs[(r.next_f32() * axis_dirs.len() as f32) as usize % axis_dirs.len()]
+            } else {
+                v3(&mut r) * 2.0 - 1.0
+            };
+            if dir == Vec3::ZERO {
+                dir = Vec3::X;
+            }
+            if i % 5 == 0 && !bvh.nodes.is_empty() {
+                // Snap one coordinate onto a face of some node's box.
+                let k = (r.next_f32() * bvh.nodes.len() as f32) as usize % bvh.nodes.len();
+                let node = &bvh.nodes[k];
+                let axis = i % 3;
+                origin[axis] = if r.next_f32() < 0.5 {
+                    node.min[axis]
+                } else {
+                    node.max[axis]
+                };
+            }
+            if i % 7 == 0 {
+                // Rays towards a triangle vertex / edge midpoint, hitting exactly edges.
+                let t = &bvh.tris[(r.next_f32() * bvh.tris.len() as f32) as usize % bvh.tris.len()];
+                let target = if i % 2 == 0 { t[0] } else { 0.5 * (t[1] + t[2]) };
+                if target != origin {
+                    dir = target - origin;
+                }
+            }
+            let t_max = if i % 6 == 0 {
+                r.next_f32() * 2.0 * ext.length()
+            } else {
+                f32::INFINITY
+            };
+            Ray { origin, dir, t_max }
+        })
+        .collect()
+}
+
+fn brute_closest(tris: &[Tri], ray: &Ray) -> Option<(u32, f32)> {
+    let pre = RayPrecomp::new(ray);
+    let mut closest = ray.t_max;
+    let mut best = None;
+    for (i, t) in tris.iter().enumerate() {
+        if let Some(h) = intersect_triangle(&pre, t[0], t[1], t[2], closest) {
+            closest = h.t;
+            best = Some((i as u32, h.t));
+        }
+    }
+    best
+}
+
+fn brute_any(tris: &[Tri], ray: &Ray) -> bool {
+    let pre = RayPrecomp::new(ray);
+    tris.iter()
+        .any(|t| intersect_triangle(&pre, t[0], t[1], t[2], ray.t_max).is_some())
+}
+
+/// Checks every ray against brute force; returns the number of hits.
+fn check_against_brute(tris: &[Tri], n_rays: usize, seed: u32) -> usize {
+    let bvh = Bvh::build(tris);
+    check_structure(&bvh, tris);
+    let mut hits = 0;
+    for (k, ray) in rays(&bvh, bounds(tris), n_rays, seed).iter().enumerate() {
+        let got = bvh.intersect(ray);
+        let want = brute_closest(tris, ray);
+        match (got, want) {
+            (None, None) => {}
+            (Some(h), Some((wi, wt))) => {
+                hits += 1;
+                assert_eq!(h.t, wt, "ray {k} {ray:?}: t differs");
+                // Same triangle, or a tie: the BVH's triangle has exactly the same t.
+                let t = &tris[h.tri as usize];
+                let re = intersect_triangle(&RayPrecomp::new(ray), t[0], t[1], t[2], ray.t_max)
+                    .expect("reported triangle must be hit");
+                assert_eq!(re.t, wt, "ray {k}: tri {} vs {wi}", h.tri);
+                assert_eq!((re.b1, re.b2), (h.b1, h.b2), "ray {k}: barycentrics");
+            }
+            (g, w) => panic!("ray {k} {ray:?}: bvh {g:?} vs brute {w:?}"),
+        }
+        assert_eq!(bvh.occluded(ray), brute_any(tris, ray), "ray {k} {ray:?}: occluded");
+        assert_eq!(bvh.occluded(ray), want.is_some());
+    }
+    hits
+}
+
+fn contains(outer: &Aabb, inner: &Aabb) -> bool {
+    outer.min.cmple(inner.min).all() && outer.max.cmpge(inner.max).all()
+}
+
+/// Structural invariants: permutation, containment, index ranges, adjacency, full use.
+fn check_structure(bvh: &Bvh, tris: &[Tri]) {
+    let n = tris.len();
+    assert_eq!(bvh.tri_order.len(), n);
+    assert_eq!(bvh.tris.len(), n);
+    let mut seen = vec![false; n];
+    for &i in &bvh.tri_order {
+        assert!(!seen[i as usize], "triangle {i} twice in tri_order");
+        seen[i as usize] = true;
+    }
+    assert!(seen.iter().all(|&s| s), "triangle missing from tri_order");
+    for (k, &i) in bvh.tri_order.iter().enumerate() {
+        assert_eq!(bvh.tris[k], tris[i as usize]);
+    }
+    if n == 0 {
+        assert!(bvh.nodes.is_empty());
+        return;
+    }
+    assert!(bvh.nodes.len() <= 2 * n - 1);
+    // Walk from the root; every node must be reached exactly once and every
+    // triangle slot covered by exactly one leaf.
+    let mut reached = vec![false; bvh.nodes.len()];
+    let mut covered = vec![0u32; n];
+    let mut stack = vec![0usize];
+    reached[0] = true;
+    while let Some(i) = stack.pop() {
+        let node: &Node = &bvh.nodes[i];
+        let b = node.bounds();
+        if node.is_leaf() {
+            let (f, c) = (node.left_first as usize, node.count as usize);
+            assert!(f + c <= n, "leaf {i} out of range");
+            for k in f..f + c {
+                covered[k] += 1;
+                let tb = bounds(&[bvh.tris[k]]);
+                assert!(contains(&b, &tb), "leaf {i} does not contain triangle slot {k}");
+            }
+        } else {
+            let c = node.left_first as usize;
+            assert!(c > i && c + 1 < bvh.nodes.len(), "node {i}: children {c} out of range");
+            for child in [c, c + 1] {
+                assert!(!reached[child], "node {child} reached twice");
+                reached[child] = true;
+                assert!(contains(&b, &bvh.nodes[child].bounds()), "node {i} vs child {child}");
+                stack.push(child);
+            }
+        }
+    }
+    assert!(reached.iter().all(|&r| r), "unused node slots");
+    assert!(covered.iter().all(|&c| c == 1), "tri_order slot not in exactly one leaf");
+    let s = bvh.stats();
+    assert_eq!(s.nodes, bvh.nodes.len());
+    assert_eq!(s.leaves, (bvh.nodes.len() + 1) / 2);
+    assert!(s.max_depth <= 60);
+    assert!(s.max_leaf_size as usize <= n.min(8) || n <= 8);
+}
+
+#[test]
+fn empty_scene_hits_nothing() {
+    let bvh = Bvh::build(&[]);
+    check_structure(&bvh, &[]);
+    let ray = Ray {
+        origin: Vec3::ZERO,
+        dir: Vec3::X,
+        t_max: f32::INFINITY,
+    };
+    assert_eq!(bvh.intersect(&ray), None);
+    assert!(!bvh.occluded(&ray));
+    let s = bvh.stats();
+    assert_eq!((s.nodes, s.leaves, s.sah_cost), (0, 0, 0.0));
+}
+
+#[test]
+fn single_triangle() {
+    let tris = vec![[Vec3::ZERO, Vec3::X, Vec3::Y]];
+    let bvh = Bvh::build(&tris);
+    assert_eq!(bvh.nodes.len(), 1);
+    assert_eq!(bvh.nodes[0].count, 1);
+    let ray = Ray {
+        origin: Vec3::new(0.25, 0.25, 1.0),
+        dir: -Vec3::Z,
+        t_max: f32::INFINITY,
+    };
+    let h = bvh.intersect(&ray).expect("hit");
+    assert_eq!((h.tri, h.t), (0, 1.0));
+    // t_max is exclusive.
+    assert!(!bvh.occluded(&Ray { t_max: 1.0, ..ray }));
+    assert!(bvh.occluded(&Ray { t_max: 1.0001, ..ray }));
+    assert!(check_against_brute(&tris, 500, 1) > 0);
+}
+
+#[test]
+fn small_soups_match_brute_force() {
+    for (n, seed) in [(2, 1), (3, 2), (9, 3), (17, 4), (100, 5)] {
+        let hits = check_against_brute(&soup(n, 0.3, seed), 2000, seed);
+        assert!(hits > 20, "n={n}: only {hits} hits, rays not exercising the tree");
+    }
+}
+
+#[test]
+fn large_soup_matches_brute_force() {
+    // Above the parallel threshold, so the rayon path is exercised.
+    let tris = soup(6000, 0.05, 7);
+    assert!(check_against_brute(&tris, 1500, 7) > 200);
+}
+
+#[test]
+fn slivers_match_brute_force() {
+    assert!(check_against_brute(&slivers(300, 8), 3000, 8) > 50);
+}
+
+#[test]
+fn coincident_triangles_match_brute_force() {
+    // 40 copies of one triangle (all centroids equal: no binned split exists),
+    // plus a few others.
+    let mut tris = vec![[Vec3::ZERO, Vec3::new(1.0, 0.0, 0.2), Vec3::new(0.0, 1.0, 0.5)]; 40];
+    tris.extend(soup(10, 0.3, 9));
+    let bvh = Bvh::build(&tris);
+    assert!(bvh.stats().max_leaf_size <= 8);
+    assert!(check_against_brute(&tris, 3000, 9) > 50);
+    // Only coincident triangles: median splits down to leaves of at most 8.
+    let same = vec![[Vec3::ZERO, Vec3::X, Vec3::Y]; 100];
+    let bvh = Bvh::build(&same);
+    assert!(bvh.stats().max_leaf_size <= 8);
+    assert!(check_against_brute(&same, 1000, 10) > 50);
+}
+
+#[test]
+fn degenerate_extents_match_brute_force() {
+    // All triangles in the plane z = 0.5 (zero-extent axis), plus point- and
+    // line-degenerate triangles.
+    let mut tris: Vec<Tri> = soup(200, 0.2, 11)
+        .into_iter()
+        .map(|t| t.map(|p| Vec3::new(p.x, p.y, 0.5)))
+        .collect();
+    tris.push([Vec3::splat(0.3); 3]);
+    tris.push([Vec3::ZERO, Vec3::ONE, Vec3::splat(0.5)]);
+    assert!(check_against_brute(&tris, 3000, 11) > 50);
+}
+
+#[test]
+fn axis_aligned_grid_matches_brute_force() {
+    // Box faces coincide with triangle planes; axis-aligned rays hit edges exactly.
+    assert!(check_against_brute(&axis_grid(6), 4000, 12) > 500);
+}
+
+#[test]
+fn depth_stays_bounded_on_pathological_input() {
+    // Exponentially spaced triangles: binned SAH peels off one triangle per
+    // level, which would make the tree ~n deep without the depth limit.
+    let tris: Vec<Tri> = (0..300)
+        .map(|k| {
+            let x = 1.2f32.powi(k);
+            [
+                Vec3::new(x, 0.0, 0.0),
+                Vec3::new(x * 1.01, 1.0, 0.0),
+                Vec3::new(x, 0.0, 1.0),
+            ]
+        })
+        .collect();
+    let bvh = Bvh::build(&tris);
+    let s = bvh.stats();
+    assert!(s.max_depth <= 60, "depth {}", s.max_depth);
+    assert!(s.max_depth >= 20, "expected the SAH to go deep here, got {}", s.max_depth);
+    check_against_brute(&tris, 2000, 13);
+}
+
+#[test]
+fn build_is_deterministic_across_thread_counts() {
+    let tris = soup(40_000, 0.02, 14);
+    let a = Bvh::build(&tris);
+    let b = Bvh::build(&tris);
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+    let c = pool.install(|| Bvh::build(&tris));
+    let pool4 = rayon::ThreadPoolBuilder::new().num_threads(4).build().unwrap();
+    let d = pool4.install(|| Bvh::build(&tris));
+    for other in [&b, &c, &d] {
+        assert_eq!(a.nodes, other.nodes);
+        assert_eq!(a.tri_order, other.tri_order);
+    }
+    check_structure(&a, &tris);
+}
+
+/// SAH cost of a naive tree: split at the object median of the longest
+/// centroid axis, leaves of at most 4.
+fn median_tree_cost(tris: &[Tri]) -> f64 {
+    fn rec(items: &mut [(Vec3, Aabb)], root_area: f64) -> f64 {
+        let mut b = Aabb::EMPTY;
+        let mut cb = Aabb::EMPTY;
+        for (c, tb) in items.iter() {
+            b = b.union(tb);
+            cb.grow(*c);
+        }
+        let rel = b.area() as f64 / root_area;
+        if items.len() <= 4 {
+            return C_ISECT as f64 * items.len() as f64 * rel;
+        }
+        let d = cb.diagonal();
+        let axis = if d.x >= d.y && d.x >= d.z {
+            0
+        } else if d.y >= d.z {
+            1
+        } else {
+            2
+        };
+        items.sort_by(|p, q| p.0[axis].total_cmp(&q.0[axis]));
+        let mid = items.len() / 2;
+        let (l, r) = items.split_at_mut(mid);
+        C_TRAV as f64 * rel + rec(l, root_area) + rec(r, root_area)
+    }
+    let mut items: Vec<(Vec3, Aabb)> = tris
+        .iter()
+        .map(|t| {
+            let b = bounds(&[*t]);
+            (b.center(), b)
+        })
+        .collect();
+    let root_area = bounds(tris).area() as f64;
+    rec(&mut items, root_area)
+}
+
+#[test]
+fn sah_beats_median_split() {
+    // Clustered scene: dense clumps of small triangles plus sparse large ones.
+    let mut tris = Vec::new();
+    for k in 0..8 {
+        let off = Vec3::new(k as f32 * 7.0, (k * k % 5) as f32 * 3.0, 0.0);
+        tris.extend(soup(500, 0.02, 100 + k).into_iter().map(|t| t.map(|p| p * 0.5 + off)));
+    }
+    tris.extend(soup(50, 0.5, 200).into_iter().map(|t| t.map(|p| p * 50.0)));
+    let bvh = Bvh::build(&tris);
+    let sah = bvh.sah_cost() as f64;
+    let median = median_tree_cost(&tris);
+    assert!(sah < 0.9 * median, "binned SAH {sah} vs median split {median}");
+
+    // A regular 3D grid of small triangles: a well-built tree has cost close to
+    // the ideal log-depth tree. Each cell holds one triangle of size 0.5 in a
+    // unit cell, so a perfect tree costs about  C_isect·N·A(tri box)/A(root)
+    // (leaves) plus a geometric series of interior terms; bound generously.
+    let mut grid = Vec::new();
+    let n = 16;
+    for i in 0..n {
+        for j in 0..n {
+            for k in 0..n {
+                let p = Vec3::new(i as f32, j as f32, k as f32);
+                grid.push([p, p + Vec3::new(0.5, 0.0, 0.0), p + Vec3::new(0.0, 0.5, 0.5)]);
+            }
+        }
+    }
+    let bvh = Bvh::build(&grid);
+    let sah = bvh.sah_cost() as f64;
+    let median = median_tree_cost(&grid);
+    assert!(sah <= median * 1.02, "grid: binned SAH {sah} vs median {median}");
+    assert!(sah < 40.0, "grid: SAH cost {sah}");
+}
+
+#[test]
+fn stats_serialize() {
+    let bvh = Bvh::build(&soup(50, 0.1, 15));
+    let s = bvh.stats();
+    let json = serde_json::to_string(&s).unwrap();
+    assert!(json.contains("\"sah_cost\""), "{json}");
+    assert!(s.sah_cost > 0.0 && s.leaves >= 50 / 8);
+}
