@@ -92,8 +92,8 @@ fn rays(bvh: &Bvh, b: Aabb, n: usize, seed: u32) -> Vec<Ray> {
         .map(|i| {
             let u = v3(&mut r);
             let mut origin = match i % 3 {
-                0 => b.min + u * ext,                       // inside
-                1 => b.min - ext + u * 3.0 * ext,           // around
+                0 => b.min + u * ext,                     // inside
+                1 => b.min - ext + u * 3.0 * ext,         // around
                 _ => b.center() + (u - 0.5) * 10.0 * ext, // far
             };
             let mut dir = if i % 4 == 0 {
@@ -118,7 +118,11 @@ fn rays(bvh: &Bvh, b: Aabb, n: usize, seed: u32) -> Vec<Ray> {
             if i % 7 == 0 {
                 // Rays towards a triangle vertex / edge midpoint, hitting exactly edges.
                 let t = &bvh.tris[(r.next_f32() * bvh.tris.len() as f32) as usize % bvh.tris.len()];
-                let target = if i % 2 == 0 { t[0] } else { 0.5 * (t[1] + t[2]) };
+                let target = if i % 2 == 0 {
+                    t[0]
+                } else {
+                    0.5 * (t[1] + t[2])
+                };
                 if target != origin {
                     dir = target - origin;
                 }
@@ -164,7 +168,11 @@ fn check_against_brute(tris: &[Tri], n_rays: usize, seed: u32) -> usize {
             (None, None) => {}
             (Some(h), Some((wi, wt))) => {
                 hits += 1;
-                assert_eq!(h.t, wt, "ray {k} {ray:?}: t differs");
+                assert_eq!(
+                    h.t, wt,
+                    "ray {k} {ray:?}: t differs (bvh tri {} vs brute {wi})",
+                    h.tri
+                );
                 // Same triangle, or a tie: the BVH's triangle has exactly the same t.
                 let t = &tris[h.tri as usize];
                 let re = intersect_triangle(&RayPrecomp::new(ray), t[0], t[1], t[2], ray.t_max)
@@ -174,7 +182,11 @@ fn check_against_brute(tris: &[Tri], n_rays: usize, seed: u32) -> usize {
             }
             (g, w) => panic!("ray {k} {ray:?}: bvh {g:?} vs brute {w:?}"),
         }
-        assert_eq!(bvh.occluded(ray), brute_any(tris, ray), "ray {k} {ray:?}: occluded");
+        assert_eq!(
+            bvh.occluded(ray),
+            brute_any(tris, ray),
+            "ray {k} {ray:?}: occluded"
+        );
         assert_eq!(bvh.occluded(ray), want.is_some());
     }
     hits
@@ -218,21 +230,33 @@ fn check_structure(bvh: &Bvh, tris: &[Tri]) {
             for k in f..f + c {
                 covered[k] += 1;
                 let tb = bounds(&[bvh.tris[k]]);
-                assert!(contains(&b, &tb), "leaf {i} does not contain triangle slot {k}");
+                assert!(
+                    contains(&b, &tb),
+                    "leaf {i} does not contain triangle slot {k}"
+                );
             }
         } else {
             let c = node.left_first as usize;
-            assert!(c > i && c + 1 < bvh.nodes.len(), "node {i}: children {c} out of range");
+            assert!(
+                c > i && c + 1 < bvh.nodes.len(),
+                "node {i}: children {c} out of range"
+            );
             for child in [c, c + 1] {
                 assert!(!reached[child], "node {child} reached twice");
                 reached[child] = true;
-                assert!(contains(&b, &bvh.nodes[child].bounds()), "node {i} vs child {child}");
+                assert!(
+                    contains(&b, &bvh.nodes[child].bounds()),
+                    "node {i} vs child {child}"
+                );
                 stack.push(child);
             }
         }
     }
     assert!(reached.iter().all(|&r| r), "unused node slots");
-    assert!(covered.iter().all(|&c| c == 1), "tri_order slot not in exactly one leaf");
+    assert!(
+        covered.iter().all(|&c| c == 1),
+        "tri_order slot not in exactly one leaf"
+    );
     let s = bvh.stats();
     assert_eq!(s.nodes, bvh.nodes.len());
     assert_eq!(s.leaves, (bvh.nodes.len() + 1) / 2);
@@ -270,7 +294,10 @@ fn single_triangle() {
     assert_eq!((h.tri, h.t), (0, 1.0));
     // t_max is exclusive.
     assert!(!bvh.occluded(&Ray { t_max: 1.0, ..ray }));
-    assert!(bvh.occluded(&Ray { t_max: 1.0001, ..ray }));
+    assert!(bvh.occluded(&Ray {
+        t_max: 1.0001,
+        ..ray
+    }));
     assert!(check_against_brute(&tris, 500, 1) > 0);
 }
 
@@ -278,7 +305,10 @@ fn single_triangle() {
 fn small_soups_match_brute_force() {
     for (n, seed) in [(2, 1), (3, 2), (9, 3), (17, 4), (100, 5)] {
         let hits = check_against_brute(&soup(n, 0.3, seed), 2000, seed);
-        assert!(hits > 20, "n={n}: only {hits} hits, rays not exercising the tree");
+        assert!(
+            hits > 20,
+            "n={n}: only {hits} hits, rays not exercising the tree"
+        );
     }
 }
 
@@ -298,7 +328,14 @@ fn slivers_match_brute_force() {
 fn coincident_triangles_match_brute_force() {
     // 40 copies of one triangle (all centroids equal: no binned split exists),
     // plus a few others.
-    let mut tris = vec![[Vec3::ZERO, Vec3::new(1.0, 0.0, 0.2), Vec3::new(0.0, 1.0, 0.5)]; 40];
+    let mut tris = vec![
+        [
+            Vec3::ZERO,
+            Vec3::new(1.0, 0.0, 0.2),
+            Vec3::new(0.0, 1.0, 0.5)
+        ];
+        40
+    ];
     tris.extend(soup(10, 0.3, 9));
     let bvh = Bvh::build(&tris);
     assert!(bvh.stats().max_leaf_size <= 8);
@@ -346,7 +383,11 @@ fn depth_stays_bounded_on_pathological_input() {
     let bvh = Bvh::build(&tris);
     let s = bvh.stats();
     assert!(s.max_depth <= 60, "depth {}", s.max_depth);
-    assert!(s.max_depth >= 20, "expected the SAH to go deep here, got {}", s.max_depth);
+    assert!(
+        s.max_depth >= 20,
+        "expected the SAH to go deep here, got {}",
+        s.max_depth
+    );
     check_against_brute(&tris, 2000, 13);
 }
 
@@ -355,9 +396,15 @@ fn build_is_deterministic_across_thread_counts() {
     let tris = soup(40_000, 0.02, 14);
     let a = Bvh::build(&tris);
     let b = Bvh::build(&tris);
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
     let c = pool.install(|| Bvh::build(&tris));
-    let pool4 = rayon::ThreadPoolBuilder::new().num_threads(4).build().unwrap();
+    let pool4 = rayon::ThreadPoolBuilder::new()
+        .num_threads(4)
+        .build()
+        .unwrap();
     let d = pool4.install(|| Bvh::build(&tris));
     for other in [&b, &c, &d] {
         assert_eq!(a.nodes, other.nodes);
@@ -410,33 +457,49 @@ fn sah_beats_median_split() {
     let mut tris = Vec::new();
     for k in 0..8 {
         let off = Vec3::new(k as f32 * 7.0, (k * k % 5) as f32 * 3.0, 0.0);
-        tris.extend(soup(500, 0.02, 100 + k).into_iter().map(|t| t.map(|p| p * 0.5 + off)));
+        tris.extend(
+            soup(500, 0.02, 100 + k)
+                .into_iter()
+                .map(|t| t.map(|p| p * 0.5 + off)),
+        );
     }
     tris.extend(soup(50, 0.5, 200).into_iter().map(|t| t.map(|p| p * 50.0)));
     let bvh = Bvh::build(&tris);
     let sah = bvh.sah_cost() as f64;
     let median = median_tree_cost(&tris);
-    assert!(sah < 0.9 * median, "binned SAH {sah} vs median split {median}");
+    assert!(
+        sah < 0.9 * median,
+        "binned SAH {sah} vs median split {median}"
+    );
 
-    // A regular 3D grid of small triangles: a well-built tree has cost close to
-    // the ideal log-depth tree. Each cell holds one triangle of size 0.5 in a
-    // unit cell, so a perfect tree costs about  C_isect·N·A(tri box)/A(root)
-    // (leaves) plus a geometric series of interior terms; bound generously.
+    // A regular 3D grid of small triangles: the median split is near its best
+    // case here, and the SAH (which also sizes leaves) must still beat it.
     let mut grid = Vec::new();
     let n = 16;
     for i in 0..n {
         for j in 0..n {
             for k in 0..n {
                 let p = Vec3::new(i as f32, j as f32, k as f32);
-                grid.push([p, p + Vec3::new(0.5, 0.0, 0.0), p + Vec3::new(0.0, 0.5, 0.5)]);
+                grid.push([
+                    p,
+                    p + Vec3::new(0.5, 0.0, 0.0),
+                    p + Vec3::new(0.0, 0.5, 0.5),
+                ]);
             }
         }
     }
     let bvh = Bvh::build(&grid);
     let sah = bvh.sah_cost() as f64;
     let median = median_tree_cost(&grid);
-    assert!(sah <= median * 1.02, "grid: binned SAH {sah} vs median {median}");
-    assert!(sah < 40.0, "grid: SAH cost {sah}");
+    assert!(
+        sah <= median * 1.02,
+        "grid: binned SAH {sah} vs median {median}"
+    );
+    eprintln!("grid: binned SAH {sah} vs median {median}");
+    assert!(
+        sah < 0.95 * median,
+        "grid: binned SAH {sah} vs median {median}"
+    );
 }
 
 #[test]

@@ -425,9 +425,7 @@ fn median_split(prims: &mut [PrimRef], bounds: &Bounds) -> (usize, Bounds, Bound
     let mid = prims.len() / 2;
     // Ties broken by id, so the order (and thus the output) is fully determined.
     prims.select_nth_unstable_by(mid, |a, b| {
-        a.c2()[axis]
-            .total_cmp(&b.c2()[axis])
-            .then(a.id.cmp(&b.id))
+        a.c2()[axis].total_cmp(&b.c2()[axis]).then(a.id.cmp(&b.id))
     });
     let (l, r) = prims.split_at(mid);
     (mid, Bounds::of(l), Bounds::of(r))

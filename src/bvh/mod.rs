@@ -65,11 +65,7 @@ impl Bvh {
     /// Builds with explicit tunables (for experiments and benchmarks).
     pub fn build_with(tris: &[[Vec3; 3]], params: &BuildParams) -> Bvh {
         let built = build::build(tris, params);
-        let tris = built
-            .tri_order
-            .iter()
-            .map(|&i| tris[i as usize])
-            .collect();
+        let tris = built.tri_order.iter().map(|&i| tris[i as usize]).collect();
         Bvh {
             nodes: built.nodes,
             tri_order: built.tri_order,

@@ -4,7 +4,8 @@
 //! ray). At an interior node both child boxes are slab-tested; the nearer
 //! child (by entry distance) is visited next and the farther one pushed
 //! together with its entry distance, so that a pushed subtree is dropped on
-//! pop when a closer hit has been found meanwhile. Leaves read their
+//! pop when a closer hit has been found meanwhile (see [`CULL_MARGIN`] for
+//! why the comparison has a few ulps of slack). Leaves read their
 //! triangles from `Bvh::tris`, which holds the vertices in `tri_order`
 //! order, so a leaf is one contiguous run of memory.
 //!
@@ -33,12 +34,24 @@ pub struct Hit {
     pub b2: f32,
 }
 
-/// Entry distance of `node`'s box if the ray enters it before `t_max`, else `+∞`.
+/// Boxes are culled against `closest · CULL_MARGIN`, not `closest` itself.
+///
+/// The slab test is conservative on the far side only; its entry distance and
+/// the watertight triangle `t` are rounded independently, so a triangle lying
+/// on its box's entry face (a vertex or edge shared with the current closest
+/// hit, an axis-aligned quad on a box face) can have a computed `t` a few ulps
+/// *below* the computed box entry. Culling at exactly `closest` would then miss
+/// the truly closest triangle; 32 ulps of slack costs nothing measurable and
+/// keeps the result identical to testing every triangle. Triangles themselves
+/// are still tested against the exact `closest`.
+const CULL_MARGIN: f32 = 1.0 + 32.0 * f32::EPSILON;
+
+/// Entry distance of `node`'s box if the ray enters it no later than `cull`, else `+∞`.
 #[inline(always)]
-fn entry(pre: &RayPrecomp, node: &Node, t_max: f32) -> f32 {
-    match pre.slab(node.min(), node.max(), t_max) {
-        Some(t) if t < t_max => t,
-        _ => f32::INFINITY,
+fn entry(pre: &RayPrecomp, node: &Node, cull: f32) -> f32 {
+    match pre.slab(node.min(), node.max(), cull) {
+        Some(t) => t,
+        None => f32::INFINITY,
     }
 }
 
@@ -49,7 +62,8 @@ impl Bvh {
         let root = nodes.first()?;
         let pre = RayPrecomp::new(ray);
         let mut closest = ray.t_max;
-        if entry(&pre, root, closest) == f32::INFINITY {
+        let mut cull = closest * CULL_MARGIN;
+        if entry(&pre, root, cull) == f32::INFINITY {
             return None;
         }
         // (position in tri_order, b1, b2) of the best hit so far.
@@ -64,14 +78,15 @@ impl Bvh {
                 for (i, v) in self.tris[first..end].iter().enumerate() {
                     if let Some(h) = intersect_triangle(&pre, v[0], v[1], v[2], closest) {
                         closest = h.t;
+                        cull = closest * CULL_MARGIN;
                         best = Some((first + i, h.b1, h.b2));
                     }
                 }
             } else {
                 let c = node.left_first as usize;
                 let (a, b) = (&nodes[c], &nodes[c + 1]);
-                let ta = entry(&pre, a, closest);
-                let tb = entry(&pre, b, closest);
+                let ta = entry(&pre, a, cull);
+                let tb = entry(&pre, b, cull);
                 let (near, far, tnear, tfar) = if ta <= tb {
                     (c, c + 1, ta, tb)
                 } else {
@@ -93,7 +108,7 @@ impl Bvh {
                 }
                 sp -= 1;
                 let (n, t) = stack[sp];
-                if t < closest {
+                if t <= cull {
                     node = &nodes[n as usize];
                     continue 'walk;
                 }
@@ -115,7 +130,8 @@ impl Bvh {
         };
         let pre = RayPrecomp::new(ray);
         let t_max = ray.t_max;
-        if entry(&pre, root, t_max) == f32::INFINITY {
+        let cull = t_max * CULL_MARGIN;
+        if entry(&pre, root, cull) == f32::INFINITY {
             return false;
         }
         let mut stack = [0u32; STACK_SIZE];
@@ -133,11 +149,15 @@ impl Bvh {
             } else {
                 let c = node.left_first as usize;
                 let (a, b) = (&nodes[c], &nodes[c + 1]);
-                let ta = entry(&pre, a, t_max);
-                let tb = entry(&pre, b, t_max);
+                let ta = entry(&pre, a, cull);
+                let tb = entry(&pre, b, cull);
                 // Nearer first still pays off for any-hit: it tends to find the
                 // occluder sooner, e.g. for shadow rays leaving a surface.
-                let (near, far, tfar) = if ta <= tb { (c, c + 1, tb) } else { (c + 1, c, ta) };
+                let (near, far, tfar) = if ta <= tb {
+                    (c, c + 1, tb)
+                } else {
+                    (c + 1, c, ta)
+                };
                 if ta.min(tb) < f32::INFINITY {
                     if tfar < f32::INFINITY {
                         stack[sp] = far as u32;

@@ -7,8 +7,8 @@
 //!   is recomputed in f64, as the paper prescribes.
 //! * [`RayPrecomp::slab`]: the slab test with far distances scaled by `1 + 2γ₃`
 //!   (Ize 2013, pbrt-v4) so rounding never culls a box the ray touches; the
-//!   reciprocal of a zero direction component is ±∞ and `max`/`min` are
-//!   arranged so that a NaN from `0·∞` never decides the result.
+//!   reciprocal of a zero direction component is ±∞, and a NaN from `0·∞`
+//!   (origin exactly on a slab plane) makes that axis unconstrained.
 //! * [`offset_ray_origin`]: the integer-ULP offset of Wächter and Binder
 //!   (Ray Tracing Gems ch. 6), which moves a hit point off its surface along the
 //!   geometric normal by an amount that scales with the magnitude of the point,
@@ -87,10 +87,13 @@ impl RayPrecomp {
     pub fn slab(&self, min: Vec3, max: Vec3, t_max: f32) -> Option<f32> {
         let t0 = (min - self.origin) * self.inv_dir;
         let t1 = (max - self.origin) * self.inv_dir;
-        // `f32::min/max` return the non-NaN operand, so a 0·∞ NaN (origin on a slab
-        // plane with a zero direction component) drops out instead of poisoning the test.
-        let tnear = t0.min(t1);
-        let tfar = t0.max(t1) * (1.0 + 2.0 * GAMMA3);
+        // A 0·∞ NaN means the origin lies exactly on a slab plane and the direction
+        // component is zero: the ray runs inside that (closed) slab, so the axis must
+        // not constrain t. `f32::min/max` alone would return the other operand, ±∞,
+        // and wrongly reject the box; the mask turns the axis into (−∞, ∞) instead.
+        let on_plane = t0.is_nan_mask() | t1.is_nan_mask();
+        let tnear = Vec3::select(on_plane, Vec3::NEG_INFINITY, t0.min(t1));
+        let tfar = Vec3::select(on_plane, Vec3::INFINITY, t0.max(t1) * (1.0 + 2.0 * GAMMA3));
         let enter = tnear.x.max(tnear.y).max(tnear.z).max(0.0);
         let exit = tfar.x.min(tfar.y).min(tfar.z).min(t_max);
         if enter <= exit {
