@@ -467,6 +467,7 @@ fn sah_beats_median_split() {
     let bvh = Bvh::build(&tris);
     let sah = bvh.sah_cost() as f64;
     let median = median_tree_cost(&tris);
+    eprintln!("clustered: binned SAH {sah} vs median {median}");
     assert!(
         sah < 0.9 * median,
         "binned SAH {sah} vs median split {median}"
