@@ -214,7 +214,7 @@ fn check_structure(bvh: &Bvh, tris: &[Tri]) {
         assert!(bvh.nodes.is_empty());
         return;
     }
-    assert!(bvh.nodes.len() <= 2 * n - 1);
+    assert!(bvh.nodes.len() < 2 * n);
     // Walk from the root; every node must be reached exactly once and every
     // triangle slot covered by exactly one leaf.
     let mut reached = vec![false; bvh.nodes.len()];
@@ -227,8 +227,8 @@ fn check_structure(bvh: &Bvh, tris: &[Tri]) {
         if node.is_leaf() {
             let (f, c) = (node.left_first as usize, node.count as usize);
             assert!(f + c <= n, "leaf {i} out of range");
-            for k in f..f + c {
-                covered[k] += 1;
+            for (k, cov) in covered.iter_mut().enumerate().skip(f).take(c) {
+                *cov += 1;
                 let tb = bounds(&[bvh.tris[k]]);
                 assert!(
                     contains(&b, &tb),
@@ -259,7 +259,7 @@ fn check_structure(bvh: &Bvh, tris: &[Tri]) {
     );
     let s = bvh.stats();
     assert_eq!(s.nodes, bvh.nodes.len());
-    assert_eq!(s.leaves, (bvh.nodes.len() + 1) / 2);
+    assert_eq!(s.leaves, bvh.nodes.len().div_ceil(2));
     assert!(s.max_depth <= 60);
     assert!(s.max_leaf_size as usize <= n.min(8) || n <= 8);
 }

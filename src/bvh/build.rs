@@ -350,8 +350,8 @@ fn best_binned_split(
     }
     let mut best: Option<(usize, usize, f32)> = None;
     for (a, bins) in bins.iter().enumerate() {
-        // `!(extent > 0)` also rejects NaN extents.
-        if !(extent[a] > 0.0) || !extent[a].is_finite() {
+        // Skips zero, NaN and infinite extents (no plane can separate those centroids).
+        if !(extent[a].is_finite() && extent[a] > 0.0) {
             continue;
         }
         let bins = &bins[..nb];
