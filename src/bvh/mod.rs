@@ -1,55 +1,123 @@
-//! TEMPORARY brute-force stand-in with the BVH's API, replaced by the binned-SAH BVH.
-use crate::geometry::{intersect_triangle, Ray, RayPrecomp};
+//! Bounding volume hierarchy over the scene's triangles.
+//!
+//! ```no_run
+//! use glam::Vec3;
+//! use hemi::bvh::Bvh;
+//! use hemi::geometry::Ray;
+//! let tris: Vec<[Vec3; 3]> = vec![[Vec3::ZERO, Vec3::X, Vec3::Y]];
+//! let bvh = Bvh::build(&tris);
+//! let ray = Ray { origin: Vec3::new(0.2, 0.2, 1.0), dir: -Vec3::Z, t_max: f32::INFINITY };
+//! if let Some(hit) = bvh.intersect(&ray) {
+//!     assert_eq!(hit.tri, 0);
+//! }
+//! assert!(bvh.occluded(&ray));
+//! ```
+//!
+//! * [`node`]: the 32-byte [`Node`] (GPU-compatible layout).
+//! * [`build`]: binned-SAH, parallel, deterministic construction.
+//! * [`traverse`]: closest-hit and any-hit CPU traversal.
+//!
+//! `nodes` and `tri_order` are plain arrays meant to be uploaded to the GPU
+//! unchanged (`bytemuck::cast_slice`). An empty scene gives empty arrays
+//! (no root node), which the traversal treats as "hits nothing"; a GPU
+//! uploader must bind a dummy buffer and skip traversal in that case.
+
+pub mod build;
+pub mod node;
+pub mod traverse;
+
+pub use build::{BuildParams, C_ISECT, C_TRAV, MAX_LEAF_SIZE};
+pub use node::Node;
+pub use traverse::Hit;
+
 use glam::Vec3;
 
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Hit {
-    pub t: f32,
-    pub tri: u32,
-    pub b1: f32,
-    pub b2: f32,
+/// A BVH over a triangle list, with the triangles' vertices copied in leaf order.
+#[derive(Clone, Debug)]
+pub struct Bvh {
+    /// Flat nodes; root at 0, siblings adjacent. Empty for an empty scene.
+    pub nodes: Vec<Node>,
+    /// Leaf ranges index this; it maps to original triangle indices.
+    pub tri_order: Vec<u32>,
+    /// `tris[i]` is the input triangle `tri_order[i]`, so a leaf's triangles
+    /// are contiguous in memory.
+    pub tris: Vec<[Vec3; 3]>,
 }
-#[derive(Clone, Debug, Default, serde::Serialize)]
+
+/// Summary numbers of a built BVH (for logs and `--stats` output).
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct BvhStats {
     pub nodes: usize,
     pub leaves: usize,
-    pub max_depth: usize,
+    /// Depth of the deepest leaf; the root has depth 0.
+    pub max_depth: u32,
     pub sah_cost: f32,
-    pub max_leaf_size: usize,
+    pub max_leaf_size: u32,
 }
-pub struct Bvh {
-    tris: Vec<[Vec3; 3]>,
-}
+
 impl Bvh {
+    /// Builds with the default [`BuildParams`]. `tris` is indexed by original
+    /// triangle id; [`Hit::tri`] refers to that index.
     pub fn build(tris: &[[Vec3; 3]]) -> Bvh {
+        Bvh::build_with(tris, &BuildParams::default())
+    }
+
+    /// Builds with explicit tunables (for experiments and benchmarks).
+    pub fn build_with(tris: &[[Vec3; 3]], params: &BuildParams) -> Bvh {
+        let built = build::build(tris, params);
+        let tris = built.tri_order.iter().map(|&i| tris[i as usize]).collect();
         Bvh {
-            tris: tris.to_vec(),
+            nodes: built.nodes,
+            tri_order: built.tri_order,
+            tris,
         }
     }
-    pub fn stats(&self) -> BvhStats {
-        BvhStats::default()
+
+    /// SAH cost with [`C_TRAV`] and [`C_ISECT`]:
+    /// `Σ_interior C_trav·A(n)/A(root) + Σ_leaves C_isect·count·A(n)/A(root)`.
+    /// Zero for an empty BVH; if the root has zero area every ratio is taken as 1.
+    pub fn sah_cost(&self) -> f32 {
+        self.stats().sah_cost
     }
-    pub fn intersect(&self, ray: &Ray) -> Option<Hit> {
-        let r = RayPrecomp::new(ray);
-        let mut best: Option<Hit> = None;
-        let mut tmax = ray.t_max;
-        for (i, t) in self.tris.iter().enumerate() {
-            if let Some(h) = intersect_triangle(&r, t[0], t[1], t[2], tmax) {
-                tmax = h.t;
-                best = Some(Hit {
-                    t: h.t,
-                    tri: i as u32,
-                    b1: h.b1,
-                    b2: h.b2,
-                });
+
+    /// Node and leaf counts, depth, SAH cost and largest leaf, in one walk.
+    pub fn stats(&self) -> BvhStats {
+        let mut s = BvhStats {
+            nodes: self.nodes.len(),
+            leaves: 0,
+            max_depth: 0,
+            sah_cost: 0.0,
+            max_leaf_size: 0,
+        };
+        let Some(root) = self.nodes.first() else {
+            return s;
+        };
+        let root_area = root.bounds().area() as f64;
+        let rel = |n: &Node| {
+            if root_area > 0.0 {
+                n.bounds().area() as f64 / root_area
+            } else {
+                1.0
+            }
+        };
+        // Accumulate in f64: millions of small terms.
+        let mut cost = 0.0f64;
+        let mut stack = vec![(0usize, 0u32)];
+        while let Some((i, depth)) = stack.pop() {
+            let n = &self.nodes[i];
+            if n.is_leaf() {
+                s.leaves += 1;
+                s.max_depth = s.max_depth.max(depth);
+                s.max_leaf_size = s.max_leaf_size.max(n.count);
+                cost += C_ISECT as f64 * n.count as f64 * rel(n);
+            } else {
+                cost += C_TRAV as f64 * rel(n);
+                let c = n.left_first as usize;
+                stack.push((c + 1, depth + 1));
+                stack.push((c, depth + 1));
             }
         }
-        best
-    }
-    pub fn occluded(&self, ray: &Ray) -> bool {
-        let r = RayPrecomp::new(ray);
-        self.tris
-            .iter()
-            .any(|t| intersect_triangle(&r, t[0], t[1], t[2], ray.t_max).is_some())
+        s.sah_cost = cost as f32;
+        s
     }
 }
