@@ -79,7 +79,9 @@ impl Accumulator {
         let mean: f64 = self.sum.iter().flatten().sum::<f64>() / spp / (3.0 * pixels);
         let mut se = 0.0;
         for c in 0..3 {
-            let var: f64 = (0..self.sum.len()).map(|i| self.variance_of_mean(i, c)).sum();
+            let var: f64 = (0..self.sum.len())
+                .map(|i| self.variance_of_mean(i, c))
+                .sum();
             se += var.sqrt() / pixels / 3.0;
         }
         (mean, se)

@@ -7,6 +7,8 @@
 //!
 //! `unsafe` is denied everywhere except in [`vk`], the one module that talks to the driver.
 #![deny(unsafe_code)]
+// `!(x > 0.0)` is written on purpose throughout: unlike `x <= 0.0` it also rejects NaN.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod accum;
 pub mod bvh;

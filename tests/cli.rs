@@ -19,7 +19,11 @@ fn stderr(o: &Output) -> String {
 fn assert_clean_failure(o: &Output, needles: &[&str]) {
     let err = stderr(o);
     assert!(!o.status.success(), "expected failure, got success: {err}");
-    assert_eq!(o.status.code(), Some(1), "exit code (a panic exits 101): {err}");
+    assert_eq!(
+        o.status.code(),
+        Some(1),
+        "exit code (a panic exits 101): {err}"
+    );
     assert!(!err.contains("panicked"), "panic: {err}");
     for n in needles {
         assert!(err.contains(n), "message should mention {n:?}: {err}");
@@ -42,13 +46,16 @@ fn renders_the_default_scene_to_every_format_with_a_json_report() {
         .iter()
         .map(|e| dir.path().join(format!("c.{e}")).display().to_string())
         .collect();
-    let mut args = vec!["render", "--spp", "4", "--width", "48", "--height", "32", "--json"];
+    let mut args = vec![
+        "render", "--spp", "4", "--width", "48", "--height", "32", "--json",
+    ];
     for o in &outs {
         args.extend(["-o", o.as_str()]);
     }
     let o = hemi(&args);
     assert!(o.status.success(), "{}", stderr(&o));
-    let j: serde_json::Value = serde_json::from_slice(&o.stdout).expect("stdout is one JSON object");
+    let j: serde_json::Value =
+        serde_json::from_slice(&o.stdout).expect("stdout is one JSON object");
     assert_eq!(j["backend"], "cpu");
     assert_eq!(j["width"], 48);
     assert_eq!(j["height"], 32);
@@ -64,7 +71,10 @@ fn renders_the_default_scene_to_every_format_with_a_json_report() {
         assert!(j["seconds"][k].as_f64().is_some(), "seconds.{k}");
     }
     // Only the four images: no temp files left behind.
-    assert_eq!(files_in(dir.path()), vec!["c.exr", "c.hdr", "c.pfm", "c.png"]);
+    assert_eq!(
+        files_in(dir.path()),
+        vec!["c.exr", "c.hdr", "c.pfm", "c.png"]
+    );
     let png = image::open(&outs[0]).unwrap();
     assert_eq!((png.width(), png.height()), (48, 32));
     let exr = image::open(&outs[1]).unwrap().into_rgb32f();
@@ -87,7 +97,11 @@ fn bad_output_paths_fail_before_rendering() {
     let missing = dir.path().join("no/such/dir/x.png").display().to_string();
     let o = hemi(&["render", "--spp", "1", "-o", &missing]);
     assert_clean_failure(&o, &["x.png", "does not exist"]);
-    assert!(files_in(dir.path()).is_empty(), "{:?}", files_in(dir.path()));
+    assert!(
+        files_in(dir.path()).is_empty(),
+        "{:?}",
+        files_in(dir.path())
+    );
 }
 
 #[test]
@@ -98,24 +112,53 @@ fn bad_scenes_and_flags_fail_cleanly_without_output() {
     assert_clean_failure(&hemi(&["render", &missing, "-o", &out]), &["nothing.gltf"]);
     let junk = dir.path().join("junk.gltf");
     std::fs::write(&junk, b"{ not json").unwrap();
-    assert_clean_failure(&hemi(&["render", junk.to_str().unwrap(), "-o", &out]), &["junk.gltf"]);
-    assert_clean_failure(&hemi(&["render", "builtin:nope", "-o", &out]), &["builtin:nope", "unknown"]);
+    assert_clean_failure(
+        &hemi(&["render", junk.to_str().unwrap(), "-o", &out]),
+        &["junk.gltf"],
+    );
+    assert_clean_failure(
+        &hemi(&["render", "builtin:nope", "-o", &out]),
+        &["builtin:nope", "unknown"],
+    );
     assert_clean_failure(&hemi(&["render", "--spp", "0", "-o", &out]), &["spp"]);
-    assert_clean_failure(&hemi(&["render", "--width", "100000", "--height", "100000", "-o", &out]), &["too large"]);
-    assert_clean_failure(&hemi(&["render", "--backend", "vulkan", "-o", &out]), &["Vulkan"]);
+    assert_clean_failure(
+        &hemi(&[
+            "render", "--width", "100000", "--height", "100000", "-o", &out,
+        ]),
+        &["too large"],
+    );
+    assert_clean_failure(
+        &hemi(&["render", "--backend", "vulkan", "-o", &out]),
+        &["Vulkan"],
+    );
     // clap rejects malformed numbers with its own exit code 2.
     let o = hemi(&["render", "--time-limit", "NaN", "-o", &out]);
     assert!(!o.status.success() && !stderr(&o).contains("panicked"));
     let o = hemi(&["render", "--sky", "1,-2,3", "-o", &out]);
     assert!(!o.status.success() && !stderr(&o).contains("panicked"));
-    assert!(files_in(dir.path()).iter().all(|f| f == "junk.gltf"), "{:?}", files_in(dir.path()));
+    assert!(
+        files_in(dir.path()).iter().all(|f| f == "junk.gltf"),
+        "{:?}",
+        files_in(dir.path())
+    );
 }
 
 #[test]
 fn time_limit_reports_the_samples_done() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("t.pfm").display().to_string();
-    let o = hemi(&["render", "--time-limit", "0.5", "--width", "32", "--height", "32", "--json", "-o", &out]);
+    let o = hemi(&[
+        "render",
+        "--time-limit",
+        "0.5",
+        "--width",
+        "32",
+        "--height",
+        "32",
+        "--json",
+        "-o",
+        &out,
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert!(j["spp"].as_u64().unwrap() >= 1);
@@ -127,7 +170,10 @@ fn info_lists_devices_or_says_there_is_no_loader() {
     let o = hemi(&["info"]);
     assert!(o.status.success(), "{}", stderr(&o));
     let text = format!("{}{}", String::from_utf8_lossy(&o.stdout), stderr(&o));
-    assert!(text.contains("ray query") || text.contains("no Vulkan loader"), "{text}");
+    assert!(
+        text.contains("ray query") || text.contains("no Vulkan loader"),
+        "{text}"
+    );
 }
 
 #[test]

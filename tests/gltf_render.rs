@@ -25,13 +25,29 @@ fn samples() -> Vec<PathBuf> {
 #[test]
 fn every_sample_model_renders_or_fails_clearly() {
     let models = samples();
-    assert!(models.len() >= 31, "expected the 31 sample models, found {}", models.len());
+    assert!(
+        models.len() >= 31,
+        "expected the 31 sample models, found {}",
+        models.len()
+    );
     let dir = tempfile::tempdir().unwrap();
     let (mut rendered, mut failed) = (0, 0);
     for (i, m) in models.iter().enumerate() {
         let out = dir.path().join(format!("{i}.pfm"));
         let o = Command::new(env!("CARGO_BIN_EXE_hemi"))
-            .args(["render", m.to_str().unwrap(), "--spp", "2", "--width", "24", "--height", "16", "--max-depth", "4", "-o"])
+            .args([
+                "render",
+                m.to_str().unwrap(),
+                "--spp",
+                "2",
+                "--width",
+                "24",
+                "--height",
+                "16",
+                "--max-depth",
+                "4",
+                "-o",
+            ])
             .arg(&out)
             .env("RUST_BACKTRACE", "0")
             .output()
@@ -42,12 +58,18 @@ fn every_sample_model_renders_or_fails_clearly() {
         if o.status.success() {
             let (w, h, px) = hemi::image_io::read_pfm(&out).unwrap();
             assert_eq!((w, h), (24, 16));
-            assert!(px.iter().flatten().all(|v| v.is_finite() && *v >= 0.0), "{name}: bad pixels");
+            assert!(
+                px.iter().flatten().all(|v| v.is_finite() && *v >= 0.0),
+                "{name}: bad pixels"
+            );
             rendered += 1;
             println!("rendered {name}");
         } else {
             assert_eq!(o.status.code(), Some(1), "{name}: {err}");
-            assert!(err.contains(&*name) && err.contains("error"), "{name}: message must name the file: {err}");
+            assert!(
+                err.contains(&*name) && err.contains("error"),
+                "{name}: message must name the file: {err}"
+            );
             assert!(!out.exists(), "{name}: failed but wrote an image");
             failed += 1;
             println!("failed {name}: {}", err.trim());

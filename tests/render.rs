@@ -7,7 +7,7 @@
 //! All renders use fixed seeds, so every outcome is reproducible.
 
 mod common;
-use common::{mean_z, prepared, render_acc, pixel_z_min_p};
+use common::{mean_z, pixel_z_min_p, prepared, render_acc};
 use hemi::cpu::kernel::Estimator;
 use hemi::lights::LightPick;
 use hemi::render::RenderSettings;
@@ -49,8 +49,14 @@ fn furnace_matches_le_over_one_minus_albedo() {
             let (mean, se) = acc.image_mean();
             let z = (mean - expected) / se;
             println!("furnace a={albedo} {estimator:?}/{light_pick:?}: mean {mean:.5} ± {se:.5} (expected {expected}), z = {z:.2}");
-            assert!(se > 0.0 && se < 0.02 * expected, "standard error {se} is implausible");
-            assert!(z.abs() < Z_MAX, "furnace mean {mean} vs {expected}: z = {z}");
+            assert!(
+                se > 0.0 && se < 0.02 * expected,
+                "standard error {se} is implausible"
+            );
+            assert!(
+                z.abs() < Z_MAX,
+                "furnace mean {mean} vs {expected}: z = {z}"
+            );
         }
     }
 }
@@ -72,9 +78,16 @@ fn max_depth_counts_path_segments() {
             };
             let acc = render_acc(&ps, &s);
             let (mean, se) = acc.image_mean();
-            let z = if se > 0.0 { (mean - expected) / se } else { (mean - expected) / 1e-12 };
+            let z = if se > 0.0 {
+                (mean - expected) / se
+            } else {
+                (mean - expected) / 1e-12
+            };
             println!("depth {depth} {estimator:?}: {mean:.5} ± {se:.5}, expected {expected}");
-            assert!(z.abs() < Z_MAX || (mean - expected).abs() < 1e-6, "depth {depth}: {mean} vs {expected}");
+            assert!(
+                z.abs() < Z_MAX || (mean - expected).abs() < 1e-6,
+                "depth {depth}: {mean} vs {expected}"
+            );
         }
     }
 }
@@ -92,7 +105,11 @@ fn all_estimators_agree_on_the_multilight_box() {
         },
     );
     for (estimator, light_pick) in CONFIGS {
-        let spp = if estimator == Estimator::Naive { 512 } else { 128 };
+        let spp = if estimator == Estimator::Naive {
+            512
+        } else {
+            128
+        };
         let acc = render_acc(
             &ps,
             &RenderSettings {
@@ -102,8 +119,16 @@ fn all_estimators_agree_on_the_multilight_box() {
             },
         );
         let z = mean_z(&acc, &reference);
-        println!("{estimator:?}/{light_pick:?}: mean {:.5} ± {:.5}, ref {:.5}, z = {z:.2}", acc.image_mean().0, acc.image_mean().1, reference.image_mean().0);
-        assert!(z.abs() < Z_MAX, "{estimator:?}/{light_pick:?} disagrees with the reference: z = {z}");
+        println!(
+            "{estimator:?}/{light_pick:?}: mean {:.5} ± {:.5}, ref {:.5}, z = {z:.2}",
+            acc.image_mean().0,
+            acc.image_mean().1,
+            reference.image_mean().0
+        );
+        assert!(
+            z.abs() < Z_MAX,
+            "{estimator:?}/{light_pick:?} disagrees with the reference: z = {z}"
+        );
     }
 }
 
@@ -114,7 +139,10 @@ fn cornell_low_spp_agrees_with_high_spp_per_pixel() {
     let high = render_acc(&ps, &settings(24, 24, 2048, 2));
     let (min_p, threshold, worst) = pixel_z_min_p(&low, &high, 0.01);
     println!("cornell per-pixel z: min p = {min_p:.2e}, Šidák threshold = {threshold:.2e}, worst pixel {worst}");
-    assert!(min_p > threshold, "pixel {worst} differs: p = {min_p} < {threshold}");
+    assert!(
+        min_p > threshold,
+        "pixel {worst} differs: p = {min_p} < {threshold}"
+    );
 }
 
 #[test]
@@ -130,7 +158,10 @@ fn per_pixel_test_detects_a_biased_render() {
         },
     );
     let (min_p, threshold, _) = pixel_z_min_p(&full, &truncated, 0.01);
-    assert!(min_p < threshold, "direct-only render passed as equal to full GI (min p = {min_p})");
+    assert!(
+        min_p < threshold,
+        "direct-only render passed as equal to full GI (min p = {min_p})"
+    );
 }
 
 #[test]
@@ -146,7 +177,14 @@ fn same_seed_same_bytes_for_any_thread_count() {
     };
     let one = run(1, 7);
     let two = run(2, 7);
-    let bits = |a: &hemi::accum::Accumulator| -> Vec<u64> { a.sum.iter().chain(&a.sum_sq).flatten().map(|v| v.to_bits()).collect() };
+    let bits = |a: &hemi::accum::Accumulator| -> Vec<u64> {
+        a.sum
+            .iter()
+            .chain(&a.sum_sq)
+            .flatten()
+            .map(|v| v.to_bits())
+            .collect()
+    };
     assert_eq!(bits(&one), bits(&two), "1 and 2 threads differ");
     let dir = tempfile::tempdir().unwrap();
     let (pa, pb) = (dir.path().join("a.pfm"), dir.path().join("b.pfm"));
@@ -154,7 +192,11 @@ fn same_seed_same_bytes_for_any_thread_count() {
     hemi::image_io::write_image(&pb, 40, 24, &two.mean(), 0.0).unwrap();
     assert_eq!(std::fs::read(&pa).unwrap(), std::fs::read(&pb).unwrap());
     let other = run(2, 8);
-    assert_ne!(bits(&one), bits(&other), "a different seed gave the same image");
+    assert_ne!(
+        bits(&one),
+        bits(&other),
+        "a different seed gave the same image"
+    );
 }
 
 #[test]

@@ -8,7 +8,9 @@ use common::chi2_test;
 use glam::Vec3;
 use hemi::lights::{LightList, LightPick};
 use hemi::sampling::rng::{rand_f32, SeqRng};
-use hemi::sampling::{cosine_hemisphere, cosine_hemisphere_pdf, frame_from_normal, uniform_triangle, Distribution1D};
+use hemi::sampling::{
+    cosine_hemisphere, cosine_hemisphere_pdf, frame_from_normal, uniform_triangle, Distribution1D,
+};
 use std::f64::consts::PI;
 
 const P_MIN: f64 = 1e-4;
@@ -63,14 +65,22 @@ fn uniform_hemisphere_is_rejected_by_the_cosine_test() {
         probs.extend(std::iter::repeat_n((c1 * c1 - c0 * c0) / np as f64, np));
     }
     let (_, _, p) = chi2_test(&counts, &probs);
-    assert!(p < 1e-12, "the chi-square harness failed to reject a wrong density (p = {p})");
+    assert!(
+        p < 1e-12,
+        "the chi-square harness failed to reject a wrong density (p = {p})"
+    );
 }
 
 #[test]
 fn frame_is_orthonormal() {
     let mut rng = SeqRng::new(3, 1);
     for _ in 0..10_000 {
-        let n = Vec3::new(rng.next_f32() * 2.0 - 1.0, rng.next_f32() * 2.0 - 1.0, rng.next_f32() * 2.0 - 1.0).normalize();
+        let n = Vec3::new(
+            rng.next_f32() * 2.0 - 1.0,
+            rng.next_f32() * 2.0 - 1.0,
+            rng.next_f32() * 2.0 - 1.0,
+        )
+        .normalize();
         let (t, b) = frame_from_normal(n);
         assert!(t.dot(b).abs() < 1e-5 && t.dot(n).abs() < 1e-5 && b.dot(n).abs() < 1e-5);
         assert!((t.cross(b) - n).length() < 1e-4);
@@ -81,7 +91,11 @@ fn frame_is_orthonormal() {
 fn uniform_triangle_is_uniform_in_area() {
     // A skewed 3D triangle split into k² congruent sub-triangles of equal area;
     // barycentrics are recovered from the 3D point, not taken from the sampler.
-    let (p0, p1, p2) = (Vec3::new(0.3, -1.0, 2.0), Vec3::new(4.0, 0.5, 1.0), Vec3::new(-0.7, 2.5, -1.5));
+    let (p0, p1, p2) = (
+        Vec3::new(0.3, -1.0, 2.0),
+        Vec3::new(4.0, 0.5, 1.0),
+        Vec3::new(-0.7, 2.5, -1.5),
+    );
     let k = 8usize;
     let mut counts = vec![0u64; k * k];
     let mut rng = SeqRng::new(4, 7);
@@ -144,7 +158,15 @@ fn distribution_frequencies_match_the_seed_example() {
 #[test]
 fn distribution_never_picks_zero_bins() {
     let mut rng = SeqRng::new(6, 7);
-    let weights: Vec<f32> = (0..1000).map(|i| if i % 7 == 0 || i > 990 { 0.0 } else { rng.next_f32() }).collect();
+    let weights: Vec<f32> = (0..1000)
+        .map(|i| {
+            if i % 7 == 0 || i > 990 {
+                0.0
+            } else {
+                rng.next_f32()
+            }
+        })
+        .collect();
     let d = Distribution1D::new(&weights).unwrap();
     let mut counts = vec![0u64; 1000];
     for _ in 0..2_000_000 {
@@ -194,8 +216,16 @@ fn light_pick_frequencies_match_their_pmf() {
     let scene = hemi::scene::builtin::cornell_multilight();
     let lights = LightList::build(&scene);
     assert!(lights.len() >= 10);
-    let points = [Vec3::new(0.278, 0.01, 0.3), Vec3::new(0.05, 0.4, 0.5), Vec3::new(0.5, 0.54, 0.1)];
-    for mode in [LightPick::Uniform, LightPick::Power, LightPick::Contribution] {
+    let points = [
+        Vec3::new(0.278, 0.01, 0.3),
+        Vec3::new(0.05, 0.4, 0.5),
+        Vec3::new(0.5, 0.54, 0.1),
+    ];
+    for mode in [
+        LightPick::Uniform,
+        LightPick::Power,
+        LightPick::Contribution,
+    ] {
         for p in points {
             let mut counts = vec![0u64; lights.len()];
             let mut pmf = vec![0f64; lights.len()];
@@ -209,14 +239,20 @@ fn light_pick_frequencies_match_their_pmf() {
                         if pmf[i] == 0.0 {
                             pmf[i] = q as f64;
                         }
-                        assert!((pmf[i] - q as f64).abs() < 1e-5, "pmf of light {i} varies with u");
+                        assert!(
+                            (pmf[i] - q as f64).abs() < 1e-5,
+                            "pmf of light {i} varies with u"
+                        );
                     }
                     None => none += 1,
                 }
             }
             assert_eq!(none, 0, "{mode:?}: no light picked at {p:?}");
             let total: f64 = pmf.iter().sum();
-            assert!((total - 1.0).abs() < 1e-3, "{mode:?}: picked pmfs sum to {total}");
+            assert!(
+                (total - 1.0).abs() < 1e-3,
+                "{mode:?}: picked pmfs sum to {total}"
+            );
             let (stat, df, pv) = chi2_test(&counts, &pmf);
             println!("{mode:?} at {p:?}: chi2 = {stat:.1}, df = {df}, p = {pv:.3}");
             assert!(pv > P_MIN, "{mode:?} frequencies disagree with pmf");
@@ -229,7 +265,10 @@ fn clustered_contribution_pick_keeps_every_light_reachable() {
     // More lights than candidates: a strip of 200 small emitters of varied power.
     let mut scene = hemi::scene::builtin::furnace(0.5, 0.0);
     let m = scene.materials.len() as u32;
-    scene.materials.push(hemi::scene::Material { emission: [1.0, 1.0, 1.0], ..Default::default() });
+    scene.materials.push(hemi::scene::Material {
+        emission: [1.0, 1.0, 1.0],
+        ..Default::default()
+    });
     let mut rng = SeqRng::new(9, 1);
     for i in 0..200 {
         let x = -0.45 + 0.0045 * i as f32;
@@ -251,7 +290,9 @@ fn clustered_contribution_pick_keeps_every_light_reachable() {
     let mut counts = vec![0u64; 200];
     let mut pmf = vec![0f64; 200];
     for _ in 0..2_000_000 {
-        let (i, q) = lights.pick(LightPick::Contribution, p, rng.next_f32()).unwrap();
+        let (i, q) = lights
+            .pick(LightPick::Contribution, p, rng.next_f32())
+            .unwrap();
         counts[i] += 1;
         pmf[i] = q as f64;
     }

@@ -49,8 +49,12 @@ const CULL_MARGIN: f32 = 1.0 + 32.0 * f32::EPSILON;
 /// Entry distance of `node`'s box if the ray enters it no later than `cull`, else `+∞`.
 #[inline(always)]
 fn entry(pre: &RayPrecomp, node: &Node, cull: f32) -> f32 {
-    pre.slab(node.min(), node.max(), cull)
-        .unwrap_or(f32::INFINITY)
+    pre.slab(
+        glam::Vec3A::from_array(node.min),
+        glam::Vec3A::from_array(node.max),
+        cull,
+    )
+    .unwrap_or(f32::INFINITY)
 }
 
 impl Bvh {

@@ -15,7 +15,7 @@
 //!   so spawned rays need no epsilon in `t`.
 
 use super::Ray;
-use glam::Vec3;
+use glam::{Vec3, Vec3A};
 
 /// `γ₃ = 3u/(1 − 3u)` with `u = 2⁻²⁴`.
 const GAMMA3: f32 = 3.0 * (f32::EPSILON * 0.5) / (1.0 - 3.0 * (f32::EPSILON * 0.5));
@@ -23,8 +23,9 @@ const GAMMA3: f32 = 3.0 * (f32::EPSILON * 0.5) / (1.0 - 3.0 * (f32::EPSILON * 0.
 /// Per-ray constants of the watertight test and the slab test.
 #[derive(Clone, Copy, Debug)]
 pub struct RayPrecomp {
-    pub origin: Vec3,
-    pub inv_dir: Vec3,
+    pub origin: Vec3A,
+    /// `1/dir`; a zero component gives ±∞ (see [`RayPrecomp::slab`]).
+    pub inv_dir: Vec3A,
     /// Permutation: `kz` is the dominant axis of `dir`, `(kx, ky)` the others, winding-preserving.
     pub kx: usize,
     pub ky: usize,
@@ -68,34 +69,35 @@ impl RayPrecomp {
         if d[kz] < 0.0 {
             std::mem::swap(&mut kx, &mut ky);
         }
-        let sz = 1.0 / d[kz];
+        let da = d.to_array();
+        let sz = 1.0 / da[kz];
         RayPrecomp {
-            origin: ray.origin,
-            inv_dir: Vec3::ONE / d,
+            origin: ray.origin.into(),
+            inv_dir: Vec3A::ONE / Vec3A::from(d),
             kx,
             ky,
             kz,
-            sx: d[kx] * sz,
-            sy: d[ky] * sz,
+            sx: da[kx] * sz,
+            sy: da[ky] * sz,
             sz,
         }
     }
 
     /// Conservative slab test against `[min, max]` for `t ∈ [0, t_max)`.
     /// Returns the entry distance, or `None`.
-    #[inline]
-    pub fn slab(&self, min: Vec3, max: Vec3, t_max: f32) -> Option<f32> {
+    #[inline(always)]
+    pub fn slab(&self, min: Vec3A, max: Vec3A, t_max: f32) -> Option<f32> {
         let t0 = (min - self.origin) * self.inv_dir;
         let t1 = (max - self.origin) * self.inv_dir;
         // A 0·∞ NaN means the origin lies exactly on a slab plane and the direction
         // component is zero: the ray runs inside that (closed) slab, so the axis must
-        // not constrain t. `f32::min/max` alone would return the other operand, ±∞,
-        // and wrongly reject the box; the mask turns the axis into (−∞, ∞) instead.
+        // not constrain t. `min/max` alone would return the other operand, ±∞, and
+        // wrongly reject the box; the mask turns the axis into (−∞, ∞) instead.
         let on_plane = t0.is_nan_mask() | t1.is_nan_mask();
-        let tnear = Vec3::select(on_plane, Vec3::NEG_INFINITY, t0.min(t1));
-        let tfar = Vec3::select(on_plane, Vec3::INFINITY, t0.max(t1) * (1.0 + 2.0 * GAMMA3));
-        let enter = tnear.x.max(tnear.y).max(tnear.z).max(0.0);
-        let exit = tfar.x.min(tfar.y).min(tfar.z).min(t_max);
+        let tnear = Vec3A::select(on_plane, Vec3A::NEG_INFINITY, t0.min(t1));
+        let tfar = Vec3A::select(on_plane, Vec3A::INFINITY, t0.max(t1) * (1.0 + 2.0 * GAMMA3));
+        let enter = tnear.max_element().max(0.0);
+        let exit = tfar.min_element().min(t_max);
         if enter <= exit {
             Some(enter)
         } else {
@@ -105,7 +107,7 @@ impl RayPrecomp {
 }
 
 /// Watertight ray/triangle intersection; hits with `0 < t < t_max` count.
-#[inline]
+#[inline(always)]
 pub fn intersect_triangle(
     r: &RayPrecomp,
     p0: Vec3,
@@ -113,9 +115,10 @@ pub fn intersect_triangle(
     p2: Vec3,
     t_max: f32,
 ) -> Option<TriHit> {
-    let a = p0 - r.origin;
-    let b = p1 - r.origin;
-    let c = p2 - r.origin;
+    let o = r.origin;
+    let a = (Vec3A::from(p0) - o).to_array();
+    let b = (Vec3A::from(p1) - o).to_array();
+    let c = (Vec3A::from(p2) - o).to_array();
     let (kx, ky, kz) = (r.kx, r.ky, r.kz);
     let ax = a[kx] - r.sx * a[kz];
     let ay = a[ky] - r.sy * a[kz];

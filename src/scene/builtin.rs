@@ -281,10 +281,17 @@ pub fn furnace(albedo: f32, emission: f32) -> Scene {
     let ids: Vec<u32> = verts.iter().map(|&p| b.vertex(p)).collect();
     for [i, j, k] in tris {
         // icosphere() winds outwards; swap to face the centre.
-        b.scene.indices.push([ids[i as usize], ids[k as usize], ids[j as usize]]);
+        b.scene
+            .indices
+            .push([ids[i as usize], ids[k as usize], ids[j as usize]]);
         b.scene.tri_material.push(m);
     }
-    let cam = Camera::look_at(Vec3::ZERO, Vec3::new(0.3, 0.2, -1.0), Vec3::Y, 90f32.to_radians());
+    let cam = Camera::look_at(
+        Vec3::ZERO,
+        Vec3::new(0.3, 0.2, -1.0),
+        Vec3::Y,
+        90f32.to_radians(),
+    );
     b.finish(cam)
 }
 
@@ -303,18 +310,43 @@ fn furnace_material(albedo: f32, emission: f32) -> Material {
 pub fn icosphere(subdivisions: u32) -> (Vec<Vec3>, Vec<[u32; 3]>) {
     let t = (1.0 + 5f32.sqrt()) / 2.0;
     let mut verts: Vec<Vec3> = [
-        (-1.0, t, 0.0), (1.0, t, 0.0), (-1.0, -t, 0.0), (1.0, -t, 0.0),
-        (0.0, -1.0, t), (0.0, 1.0, t), (0.0, -1.0, -t), (0.0, 1.0, -t),
-        (t, 0.0, -1.0), (t, 0.0, 1.0), (-t, 0.0, -1.0), (-t, 0.0, 1.0),
+        (-1.0, t, 0.0),
+        (1.0, t, 0.0),
+        (-1.0, -t, 0.0),
+        (1.0, -t, 0.0),
+        (0.0, -1.0, t),
+        (0.0, 1.0, t),
+        (0.0, -1.0, -t),
+        (0.0, 1.0, -t),
+        (t, 0.0, -1.0),
+        (t, 0.0, 1.0),
+        (-t, 0.0, -1.0),
+        (-t, 0.0, 1.0),
     ]
     .iter()
     .map(|&(x, y, z)| Vec3::new(x, y, z).normalize())
     .collect();
     let mut tris: Vec<[u32; 3]> = vec![
-        [0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11],
-        [1, 5, 9], [5, 11, 4], [11, 10, 2], [10, 7, 6], [7, 1, 8],
-        [3, 9, 4], [3, 4, 2], [3, 2, 6], [3, 6, 8], [3, 8, 9],
-        [4, 9, 5], [2, 4, 11], [6, 2, 10], [8, 6, 7], [9, 8, 1],
+        [0, 11, 5],
+        [0, 5, 1],
+        [0, 1, 7],
+        [0, 7, 10],
+        [0, 10, 11],
+        [1, 5, 9],
+        [5, 11, 4],
+        [11, 10, 2],
+        [10, 7, 6],
+        [7, 1, 8],
+        [3, 9, 4],
+        [3, 4, 2],
+        [3, 2, 6],
+        [3, 6, 8],
+        [3, 8, 9],
+        [4, 9, 5],
+        [2, 4, 11],
+        [6, 2, 10],
+        [8, 6, 7],
+        [9, 8, 1],
     ];
     for _ in 0..subdivisions {
         let mut mid = std::collections::HashMap::new();
@@ -343,16 +375,39 @@ pub fn furnace_cube(albedo: f32, emission: f32) -> Scene {
     let m = b.material(furnace_material(albedo, emission));
     let c = |x: f32, y: f32, z: f32| Vec3::new(x, y, z) - Vec3::splat(0.5);
     let faces = [
-        ([c(0., 0., 0.), c(1., 0., 0.), c(1., 0., 1.), c(0., 0., 1.)], Vec3::Y),
-        ([c(0., 1., 0.), c(1., 1., 0.), c(1., 1., 1.), c(0., 1., 1.)], -Vec3::Y),
-        ([c(0., 0., 0.), c(0., 1., 0.), c(0., 1., 1.), c(0., 0., 1.)], Vec3::X),
-        ([c(1., 0., 0.), c(1., 1., 0.), c(1., 1., 1.), c(1., 0., 1.)], -Vec3::X),
-        ([c(0., 0., 0.), c(1., 0., 0.), c(1., 1., 0.), c(0., 1., 0.)], Vec3::Z),
-        ([c(0., 0., 1.), c(1., 0., 1.), c(1., 1., 1.), c(0., 1., 1.)], -Vec3::Z),
+        (
+            [c(0., 0., 0.), c(1., 0., 0.), c(1., 0., 1.), c(0., 0., 1.)],
+            Vec3::Y,
+        ),
+        (
+            [c(0., 1., 0.), c(1., 1., 0.), c(1., 1., 1.), c(0., 1., 1.)],
+            -Vec3::Y,
+        ),
+        (
+            [c(0., 0., 0.), c(0., 1., 0.), c(0., 1., 1.), c(0., 0., 1.)],
+            Vec3::X,
+        ),
+        (
+            [c(1., 0., 0.), c(1., 1., 0.), c(1., 1., 1.), c(1., 0., 1.)],
+            -Vec3::X,
+        ),
+        (
+            [c(0., 0., 0.), c(1., 0., 0.), c(1., 1., 0.), c(0., 1., 0.)],
+            Vec3::Z,
+        ),
+        (
+            [c(0., 0., 1.), c(1., 0., 1.), c(1., 1., 1.), c(0., 1., 1.)],
+            -Vec3::Z,
+        ),
     ];
     for (q, inward) in faces {
         b.quad(q, inward, m);
     }
-    let cam = Camera::look_at(Vec3::ZERO, Vec3::new(0.3, 0.2, -1.0), Vec3::Y, 90f32.to_radians());
+    let cam = Camera::look_at(
+        Vec3::ZERO,
+        Vec3::new(0.3, 0.2, -1.0),
+        Vec3::Y,
+        90f32.to_radians(),
+    );
     b.finish(cam)
 }

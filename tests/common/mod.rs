@@ -68,7 +68,9 @@ pub fn pixel_z_min_p(test: &Accumulator, reference: &Accumulator, alpha: f64) ->
     for i in 0..test.sum.len() {
         for c in 0..3 {
             let (mt, mr) = (test.sum[i][c] / nt, reference.sum[i][c] / nr);
-            let var = ((nt - 1.0) * test.sample_variance(i, c) + (nr - 1.0) * reference.sample_variance(i, c)) / (nt + nr - 2.0);
+            let var = ((nt - 1.0) * test.sample_variance(i, c)
+                + (nr - 1.0) * reference.sample_variance(i, c))
+                / (nt + nr - 2.0);
             if var == 0.0 {
                 if (mt - mr).abs() > 1e-6 * mr.abs().max(1e-30) {
                     return (0.0, alpha, i);
