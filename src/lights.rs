@@ -72,6 +72,8 @@ pub fn luminance(c: Vec3) -> f32 {
 impl LightList {
     pub fn build(scene: &Scene) -> LightList {
         let mut lights = Vec::new();
+        // Texture means are computed once per texture, not once per triangle.
+        let mut tex_mean: Vec<Option<Vec3>> = vec![None; scene.textures.len()];
         for (t, &m) in scene.tri_material.iter().enumerate() {
             let mat = &scene.materials[m as usize];
             if !mat.is_emissive() {
@@ -79,7 +81,8 @@ impl LightList {
             }
             let mut mean = Vec3::from(mat.emission);
             if let Some(tex) = &mat.emissive_texture {
-                mean *= scene.textures[tex.texture as usize].mean().truncate();
+                let i = tex.texture as usize;
+                mean *= *tex_mean[i].get_or_insert_with(|| scene.textures[i].mean().truncate());
             }
             let lum = luminance(mean);
             if !(lum > 0.0) {

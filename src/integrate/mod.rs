@@ -30,8 +30,8 @@
 //! assert!(stats.z_score(reference).unwrap().abs() < 5.0);
 //! ```
 //!
-//! From the command line: `hemi integrate [--json] [--plot FILE.png] [--runs N] [--seed S]`
-//! (or `cargo run --release --example integrate -- …`). See `docs/integrate.md`.
+//! From the command line: `hemi integrate [--json] [--plot FILE.png] [--runs N] [--seed S]`.
+//! See `docs/integrate.md`.
 
 pub mod cli;
 pub mod estimators;
