@@ -14,7 +14,7 @@ use std::time::{Duration, Instant};
 #[derive(Parser)]
 #[command(
     name = "hemi",
-    version,
+    version = hemi::render::VERSION,
     about = "A headless, physically based path tracer"
 )]
 struct Cli {

@@ -21,6 +21,9 @@ use glam::Vec3;
 use serde::Serialize;
 use std::time::{Duration, Instant};
 
+/// The crate version and the commit it was built from.
+pub const VERSION: &str = concat!(env!("CARGO_PKG_VERSION"), " (", env!("HEMI_GIT_HASH"), ")");
+
 /// A scene with everything the kernels derive from it, built once.
 pub struct PreparedScene {
     pub scene: Scene,
@@ -140,6 +143,8 @@ pub struct RayReport {
 /// The `--json` report of one render.
 #[derive(Clone, Debug, Serialize)]
 pub struct RenderReport {
+    /// `CARGO_PKG_VERSION (commit)` of the binary that rendered.
+    pub version: &'static str,
     pub scene: String,
     pub backend: &'static str,
     pub device: String,
@@ -265,6 +270,7 @@ pub fn render(
     });
     let rays = stats.rays;
     let report = RenderReport {
+        version: VERSION,
         scene: ps.scene.source.clone(),
         backend: "cpu",
         device: cpu_name(),
