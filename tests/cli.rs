@@ -82,8 +82,8 @@ fn renders_the_default_scene_to_every_format_with_a_json_report() {
     assert_eq!((w, h), (48, 32));
     // EXR and PFM hold the same linear values.
     for (i, p) in exr.pixels().enumerate() {
-        for c in 0..3 {
-            assert!((p.0[c] - pfm[i][c]).abs() <= 1e-6 * pfm[i][c].abs().max(1.0));
+        for (e, f) in p.0.iter().zip(pfm[i]) {
+            assert!((e - f).abs() <= 1e-6 * f.abs().max(1.0));
         }
     }
 }

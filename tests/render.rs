@@ -4,6 +4,7 @@
 //!   comparisons here, so a correct renderer fails one with probability ~1e-3);
 //! * per-pixel z-tests against a high-spp reference: family-wise α = 0.01, Šidák-corrected over every
 //!   pixel and channel tested.
+//!
 //! All renders use fixed seeds, so every outcome is reproducible.
 
 mod common;
