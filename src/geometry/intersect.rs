@@ -26,6 +26,10 @@ pub struct RayPrecomp {
     pub origin: Vec3A,
     /// `1/dir`; a zero component gives ±∞ (see [`RayPrecomp::slab`]).
     pub inv_dir: Vec3A,
+    /// Whether some component of `inv_dir` is infinite (a zero or denormal
+    /// direction component): only then can the slab test meet `0·∞`, so only
+    /// then does it pay for the NaN mask.
+    pub zero_dir: bool,
     /// Permutation: `kz` is the dominant axis of `dir`, `(kx, ky)` the others, winding-preserving.
     pub kx: usize,
     pub ky: usize,
@@ -71,9 +75,11 @@ impl RayPrecomp {
         }
         let da = d.to_array();
         let sz = 1.0 / da[kz];
+        let inv_dir = Vec3A::ONE / Vec3A::from(d);
         RayPrecomp {
             origin: ray.origin.into(),
-            inv_dir: Vec3A::ONE / Vec3A::from(d),
+            inv_dir,
+            zero_dir: !inv_dir.is_finite(),
             kx,
             ky,
             kz,
@@ -93,9 +99,12 @@ impl RayPrecomp {
         // component is zero: the ray runs inside that (closed) slab, so the axis must
         // not constrain t. `min/max` alone would return the other operand, ±∞, and
         // wrongly reject the box; the mask turns the axis into (−∞, ∞) instead.
-        let on_plane = t0.is_nan_mask() | t1.is_nan_mask();
-        let tnear = Vec3A::select(on_plane, Vec3A::NEG_INFINITY, t0.min(t1));
-        let tfar = Vec3A::select(on_plane, Vec3A::INFINITY, t0.max(t1) * (1.0 + 2.0 * GAMMA3));
+        let (mut tnear, mut tfar) = (t0.min(t1), t0.max(t1) * (1.0 + 2.0 * GAMMA3));
+        if self.zero_dir {
+            let on_plane = t0.is_nan_mask() | t1.is_nan_mask();
+            tnear = Vec3A::select(on_plane, Vec3A::NEG_INFINITY, tnear);
+            tfar = Vec3A::select(on_plane, Vec3A::INFINITY, tfar);
+        }
         let enter = tnear.max_element().max(0.0);
         let exit = tfar.min_element().min(t_max);
         if enter <= exit {

@@ -76,10 +76,24 @@ impl TextureRef {
     }
 }
 
+/// Brings a texture coordinate into a small range without changing the texel it
+/// selects, so texel coordinates convert to i32 exactly: repeat and mirrored
+/// repeat have period 2, and clamp-to-edge is constant outside [−1, 2] (the
+/// bilinear footprint reaches half a texel beyond [0, 1]).
 #[inline]
-fn wrap(i: i64, n: u32, mode: WrapMode) -> usize {
-    let n = n as i64;
+fn reduce(c: f32, mode: WrapMode) -> f32 {
+    match mode {
+        WrapMode::ClampToEdge => c.clamp(-1.0, 2.0),
+        _ => c - 2.0 * (0.5 * c).floor(),
+    }
+}
+
+#[inline]
+fn wrap(i: i32, n: u32, mode: WrapMode) -> usize {
+    let n = n as i32;
     let r = match mode {
+        // The common case first: inside the texture, every mode is the identity.
+        _ if (0..n).contains(&i) => i,
         WrapMode::Repeat => i.rem_euclid(n),
         WrapMode::ClampToEdge => i.clamp(0, n - 1),
         WrapMode::MirroredRepeat => {
@@ -109,7 +123,7 @@ impl Texture {
     }
 
     #[inline]
-    fn texel(&self, x: i64, y: i64) -> Vec4 {
+    fn texel(&self, x: i32, y: i32) -> Vec4 {
         let xi = wrap(x, self.width, self.wrap_s);
         let yi = wrap(y, self.height, self.wrap_t);
         Vec4::from(self.texels[yi * self.width as usize + xi])
@@ -120,16 +134,15 @@ impl Texture {
         if !uv.is_finite() {
             return self.texel(0, 0);
         }
-        // Keep the coordinates in a range where f32→i64 is exact and wrapping is cheap.
-        let u = uv.x.clamp(-1e6, 1e6) * self.width as f32;
-        let v = uv.y.clamp(-1e6, 1e6) * self.height as f32;
+        let u = reduce(uv.x, self.wrap_s) * self.width as f32;
+        let v = reduce(uv.y, self.wrap_t) * self.height as f32;
         if self.nearest {
-            return self.texel(u.floor() as i64, v.floor() as i64);
+            return self.texel(u.floor() as i32, v.floor() as i32);
         }
         let (fx, fy) = (u - 0.5, v - 0.5);
         let (x0, y0) = (fx.floor(), fy.floor());
         let (tx, ty) = (fx - x0, fy - y0);
-        let (x0, y0) = (x0 as i64, y0 as i64);
+        let (x0, y0) = (x0 as i32, y0 as i32);
         let a = self.texel(x0, y0).lerp(self.texel(x0 + 1, y0), tx);
         let b = self.texel(x0, y0 + 1).lerp(self.texel(x0 + 1, y0 + 1), tx);
         a.lerp(b, ty)
@@ -149,5 +162,60 @@ pub fn srgb_to_linear(c: f32) -> f32 {
         c / 12.92
     } else {
         ((c + 0.055) / 1.055).powf(2.4)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn ramp(wrap: WrapMode) -> Texture {
+        Texture {
+            width: 4,
+            height: 1,
+            texels: (0..4).map(|i| [i as f32, 0.0, 0.0, 1.0]).collect(),
+            wrap_s: wrap,
+            wrap_t: wrap,
+            nearest: true,
+            name: "ramp".into(),
+        }
+    }
+
+    #[test]
+    fn wrap_modes_pick_the_right_texels_far_from_the_unit_square() {
+        let at = |t: &Texture, u: f32| t.sample(Vec2::new(u, 0.5)).x;
+        let r = ramp(WrapMode::Repeat);
+        let m = ramp(WrapMode::MirroredRepeat);
+        let c = ramp(WrapMode::ClampToEdge);
+        for k in [-3.0f32, -1.0, 0.0, 1.0, 2.0, 7.0] {
+            assert_eq!(at(&r, k + 0.125), 0.0, "repeat at {k}");
+            assert_eq!(at(&r, k + 0.875), 3.0, "repeat at {k}");
+        }
+        // Mirrored: [0,1) forwards, [1,2) backwards.
+        assert_eq!(at(&m, 0.125), 0.0);
+        assert_eq!(at(&m, 1.125), 3.0);
+        assert_eq!(at(&m, 2.125), 0.0);
+        assert_eq!(at(&m, -0.125), 0.0);
+        assert_eq!(at(&m, -1.125), 3.0);
+        // Clamp: everything left is the first texel, everything right the last.
+        assert_eq!(at(&c, -5.0), 0.0);
+        assert_eq!(at(&c, 2.5), 3.0);
+        assert_eq!(at(&c, 1e9), 3.0);
+        assert_eq!(at(&c, 0.6), 2.0);
+    }
+
+    #[test]
+    fn bilinear_interpolates_between_texel_centres() {
+        let mut t = ramp(WrapMode::ClampToEdge);
+        t.nearest = false;
+        // Texel centres at (i + 0.5)/4.
+        assert!((t.sample(Vec2::new(0.375, 0.5)).x - 1.0).abs() < 1e-6);
+        assert!((t.sample(Vec2::new(0.5, 0.5)).x - 1.5).abs() < 1e-6);
+        assert_eq!(t.sample(Vec2::new(-0.5, 0.5)).x, 0.0);
+        let mut r = ramp(WrapMode::Repeat);
+        r.nearest = false;
+        // Between the last and (wrapped) first texel.
+        assert!((r.sample(Vec2::new(1.0, 0.5)).x - 1.5).abs() < 1e-6);
+        assert!((r.sample(Vec2::new(5.0, 0.5)).x - 1.5).abs() < 1e-6);
     }
 }
