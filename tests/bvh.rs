@@ -511,3 +511,27 @@ fn stats_serialize() {
     assert!(json.contains("\"sah_cost\""), "{json}");
     assert!(s.sah_cost > 0.0 && s.leaves >= 50 / 8);
 }
+
+/// The sample models, as the renderer sees them (world space, after the loader
+/// dropped degenerate triangles), against brute force: same hit and `t`.
+#[test]
+fn sample_models_match_brute_force() {
+    let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/assets/gltf-samples");
+    let models = [
+        "Suzanne/glTF/Suzanne.gltf",
+        "NegativeScaleTest/glTF-Binary/NegativeScaleTest.glb",
+        "SimpleInstancing/glTF/SimpleInstancing.gltf",
+        "MetalRoughSpheresNoTextures/glTF-Binary/MetalRoughSpheresNoTextures.glb",
+        "ToyCar/glTF/ToyCar.gltf",
+    ];
+    for m in models {
+        let path = format!("{root}/{m}");
+        let scene = hemi::scene::load(&path, &Default::default()).unwrap_or_else(|e| panic!("{m}: {e}"));
+        let tris: Vec<Tri> = (0..scene.triangle_count()).map(|t| scene.triangle(t)).collect();
+        // Fewer rays on big meshes keeps brute force to about 10⁸ triangle tests.
+        let n_rays = (100_000_000 / tris.len()).clamp(200, 3000);
+        let hits = check_against_brute(&tris, n_rays, 17);
+        println!("{m}: {} triangles, {n_rays} rays, {hits} hits", tris.len());
+        assert!(hits > n_rays / 20, "{m}: too few rays hit ({hits}) for the test to mean much");
+    }
+}
