@@ -526,12 +526,18 @@ fn sample_models_match_brute_force() {
     ];
     for m in models {
         let path = format!("{root}/{m}");
-        let scene = hemi::scene::load(&path, &Default::default()).unwrap_or_else(|e| panic!("{m}: {e}"));
-        let tris: Vec<Tri> = (0..scene.triangle_count()).map(|t| scene.triangle(t)).collect();
+        let scene =
+            hemi::scene::load(&path, &Default::default()).unwrap_or_else(|e| panic!("{m}: {e}"));
+        let tris: Vec<Tri> = (0..scene.triangle_count())
+            .map(|t| scene.triangle(t))
+            .collect();
         // Fewer rays on big meshes keeps brute force to about 10⁸ triangle tests.
         let n_rays = (100_000_000 / tris.len()).clamp(200, 3000);
         let hits = check_against_brute(&tris, n_rays, 17);
         println!("{m}: {} triangles, {n_rays} rays, {hits} hits", tris.len());
-        assert!(hits > n_rays / 20, "{m}: too few rays hit ({hits}) for the test to mean much");
+        assert!(
+            hits > n_rays / 20,
+            "{m}: too few rays hit ({hits}) for the test to mean much"
+        );
     }
 }
