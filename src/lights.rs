@@ -69,6 +69,29 @@ pub fn luminance(c: Vec3) -> f32 {
     0.2126 * c.x + 0.7152 * c.y + 0.0722 * c.z
 }
 
+/// Picks from an inclusive running sum `sums` of non-negative weights (a CDF
+/// not yet normalised, built per shading point on the stack): the first entry
+/// that exceeds `u · total` (the seed's lookup, written correctly). Returns the
+/// index, its probability, and `u` rescaled to `[0, 1)` within the pick's span;
+/// `None` when the total is zero or not finite.
+#[inline]
+fn pick_running_sum(sums: &[f32], u: f32) -> Option<(usize, f32, f32)> {
+    let total = *sums.last()?;
+    if !(total > 0.0) || !total.is_finite() {
+        return None;
+    }
+    let target = u * total;
+    let i = sums.partition_point(|&c| c <= target).min(sums.len() - 1);
+    let prev = if i == 0 { 0.0 } else { sums[i - 1] };
+    let width = sums[i] - prev;
+    let rescaled = if width > 0.0 {
+        ((target - prev) / width).clamp(0.0, 1.0 - f32::EPSILON / 2.0)
+    } else {
+        0.0
+    };
+    Some((i, width / total, rescaled))
+}
+
 impl LightList {
     pub fn build(scene: &Scene) -> LightList {
         let mut lights = Vec::new();
@@ -254,16 +277,8 @@ impl LightList {
             total += Self::potential(l, p);
             cdf[i] = total;
         }
-        if !(total > 0.0) {
-            return None;
-        }
-        let n = self.lights.len();
-        let target = u * total;
-        // First light whose running sum exceeds target: the seed's lookup, written correctly.
-        let i = cdf[..n].partition_point(|&c| c <= target).min(n - 1);
-        let prev = if i == 0 { 0.0 } else { cdf[i - 1] };
-        let w = cdf[i] - prev;
-        Some((i, w / total))
+        let (i, pmf, _) = pick_running_sum(&cdf[..self.lights.len()], u)?;
+        Some((i, pmf))
     }
 
     fn pick_clustered(&self, p: Vec3, u: f32) -> Option<(usize, f32)> {
@@ -274,22 +289,9 @@ impl LightList {
             total += c.power / d2.max(c.radius2).max(1e-30);
             cdf[k] = total;
         }
-        if !(total > 0.0) || !total.is_finite() {
-            return None;
-        }
-        let m = self.clusters.len();
-        let target = u * total;
-        let k = cdf[..m].partition_point(|&c| c <= target).min(m - 1);
-        let prev = if k == 0 { 0.0 } else { cdf[k - 1] };
-        let pk = (cdf[k] - prev) / total;
+        let (k, pk, u2) = pick_running_sum(&cdf[..self.clusters.len()], u)?;
         let c = &self.clusters[k];
-        // Reuse u within the chosen cluster's span.
-        let width = cdf[k] - prev;
-        let u2 = if width > 0.0 {
-            ((target - prev) / width).clamp(0.0, 1.0 - f32::EPSILON / 2.0)
-        } else {
-            0.0
-        };
+        // u, rescaled within the chosen cluster's span, picks the light inside it.
         let (j, pj, _) = c.dist.sample_discrete(u2);
         let light = self.cluster_order[(c.first as usize) + j] as usize;
         Some((light, pk * pj))
