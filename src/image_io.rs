@@ -104,6 +104,14 @@ pub fn write_atomic(
     tmp.as_file()
         .sync_all()
         .map_err(|e| err(path, format!("write failed: {e}")))?;
+    // Temp files are created private (0600); a finished image is an ordinary file.
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        tmp.as_file()
+            .set_permissions(std::fs::Permissions::from_mode(0o644))
+            .map_err(|e| err(path, format!("cannot set permissions: {e}")))?;
+    }
     tmp.persist(path)
         .map_err(|e| err(path, format!("cannot rename into place: {}", e.error)))?;
     Ok(())

@@ -75,6 +75,15 @@ fn renders_the_default_scene_to_every_format_with_a_json_report() {
         files_in(dir.path()),
         vec!["c.exr", "c.hdr", "c.pfm", "c.png"]
     );
+    #[cfg(unix)]
+    for o in &outs {
+        use std::os::unix::fs::PermissionsExt;
+        let mode = std::fs::metadata(o).unwrap().permissions().mode() & 0o777;
+        assert_eq!(
+            mode, 0o644,
+            "{o}: an image must be readable like any file, not 0600 like its temp file"
+        );
+    }
     let png = image::open(&outs[0]).unwrap();
     assert_eq!((png.width(), png.height()), (48, 32));
     let exr = image::open(&outs[1]).unwrap().into_rgb32f();
