@@ -92,6 +92,39 @@ fn pick_running_sum(sums: &[f32], u: f32) -> Option<(usize, f32, f32)> {
     Some((i, width / total, rescaled))
 }
 
+/// The least weight of a textured light, relative to its texture's mean.
+pub const TEXTURED_FLOOR: f32 = 1e-3;
+
+/// Mean luminance of the emissive texture over triangle `t`, from a 4×4
+/// stratified set of barycentric points.
+fn textured_luminance(scene: &Scene, t: usize, tex: &crate::scene::TextureRef) -> f32 {
+    const K: usize = 4;
+    let [i0, i1, i2] = scene.indices[t].map(|i| i as usize);
+    let uvs = if tex.texcoord == 1 {
+        &scene.uv1
+    } else {
+        &scene.uv0
+    };
+    let (a, b, c) = (
+        Vec2::from(uvs[i0]),
+        Vec2::from(uvs[i1]),
+        Vec2::from(uvs[i2]),
+    );
+    let texture = &scene.textures[tex.texture as usize];
+    let mut sum = 0.0;
+    for i in 0..K {
+        for j in 0..K {
+            let w = crate::sampling::uniform_triangle(
+                (i as f32 + 0.5) / K as f32,
+                (j as f32 + 0.5) / K as f32,
+            );
+            let uv = a * (1.0 - w.x - w.y) + b * w.x + c * w.y;
+            sum += luminance(texture.sample(tex.transform(uv)).truncate());
+        }
+    }
+    sum / (K * K) as f32
+}
+
 impl LightList {
     pub fn build(scene: &Scene) -> LightList {
         let mut lights = Vec::new();
@@ -103,14 +136,23 @@ impl LightList {
                 continue;
             }
             let mut mean = Vec3::from(mat.emission);
+            let mut lum_estimate = None;
             if let Some(tex) = &mat.emissive_texture {
                 let i = tex.texture as usize;
                 mean *= *tex_mean[i].get_or_insert_with(|| scene.textures[i].mean().truncate());
+                lum_estimate =
+                    Some(luminance(Vec3::from(mat.emission)) * textured_luminance(scene, t, tex));
             }
-            let lum = luminance(mean);
-            if !(lum > 0.0) {
+            let texture_lum = luminance(mean);
+            if !(texture_lum > 0.0) {
                 continue;
             }
+            // A textured emitter is weighted by what its own texels emit, so NEE
+            // rarely picks the black parts of an emissive texture. Point samples
+            // can miss a bright spot, so the weight never falls below a small
+            // fraction of the whole texture's mean: no light that can emit ever
+            // gets probability zero.
+            let lum = lum_estimate.map_or(texture_lum, |e| e.max(TEXTURED_FLOOR * texture_lum));
             let [p0, p1, p2] = scene.triangle(t);
             let cross = (p1 - p0).cross(p2 - p0);
             let area = 0.5 * cross.length();

@@ -218,3 +218,132 @@ fn time_limit_stops_progressive_rendering() {
     // A pass is sized to end by the budget; allow one pass of slack on a loaded machine.
     assert!(took < 2.5, "rendered {took} s against a 0.7 s budget");
 }
+
+/// A floor under a ceiling panel of 8×8 quads whose emissive texture is black
+/// except its right half and one bright texel on the left.
+fn textured_emitter_scene() -> hemi::scene::Scene {
+    use hemi::scene::{Camera, Material, Scene, Texture, TextureRef, WrapMode};
+    let mut s = Scene {
+        source: "test:textured-emitter".into(),
+        ..Scene::default()
+    };
+    let mut texels = vec![[0.0f32, 0.0, 0.0, 1.0]; 16 * 16];
+    for y in 0..16 {
+        for x in 8..16 {
+            texels[y * 16 + x] = [4.0, 3.0, 2.0, 1.0];
+        }
+    }
+    texels[5 * 16 + 2] = [40.0, 40.0, 40.0, 1.0];
+    s.textures.push(Texture {
+        width: 16,
+        height: 16,
+        texels,
+        wrap_s: WrapMode::ClampToEdge,
+        wrap_t: WrapMode::ClampToEdge,
+        nearest: true,
+        name: "half".into(),
+    });
+    s.materials.push(Material {
+        base_color: [0.7, 0.7, 0.7, 1.0],
+        ..Material::default()
+    });
+    s.materials.push(Material {
+        base_color: [0.0, 0.0, 0.0, 1.0],
+        emission: [1.0; 3],
+        emissive_texture: Some(TextureRef::new(0)),
+        ..Material::default()
+    });
+    let mut vert = |p: [f32; 3], uv: [f32; 2]| {
+        s.positions.push(p);
+        s.uv0.push(uv);
+        s.uv1.push([0.0; 2]);
+        s.colors.push([1.0; 4]);
+        (s.positions.len() - 1) as u32
+    };
+    // Floor (front face up).
+    let f = [
+        [-2.0, 0.0, -2.0],
+        [2.0, 0.0, -2.0],
+        [2.0, 0.0, 2.0],
+        [-2.0, 0.0, 2.0],
+    ]
+    .map(|p| vert(p, [0.0; 2]));
+    let mut tris = vec![([f[0], f[2], f[1]], 0u32), ([f[0], f[3], f[2]], 0)];
+    // Panel at y = 1 facing down, uv = (x, z) mapped to [0, 1].
+    let n = 8;
+    for i in 0..n {
+        for j in 0..n {
+            let mut c = |di: usize, dj: usize| {
+                let (u, v) = ((i + di) as f32 / n as f32, (j + dj) as f32 / n as f32);
+                vert([u - 0.5, 1.0, v - 0.5], [u, v])
+            };
+            let (a, b, cc, d) = (c(0, 0), c(1, 0), c(1, 1), c(0, 1));
+            tris.push(([a, b, cc], 1));
+            tris.push(([a, cc, d], 1));
+        }
+    }
+    drop(vert);
+    for (t, m) in tris {
+        s.indices.push(t);
+        s.tri_material.push(m);
+    }
+    s.camera = Camera::look_at(
+        glam::Vec3::new(0.0, 0.6, 2.5),
+        glam::Vec3::new(0.0, 0.2, 0.0),
+        glam::Vec3::Y,
+        60f32.to_radians(),
+    );
+    s.validate().unwrap();
+    s
+}
+
+#[test]
+fn textured_emitters_weight_lights_by_their_texels_without_bias() {
+    let scene = textured_emitter_scene();
+    let ps = prepared(scene);
+    let lights = &ps.lights;
+    assert_eq!(lights.len(), 128, "every panel triangle is a light");
+    let pmf: Vec<f32> = (0..lights.len())
+        .map(|i| lights.power_dist.as_ref().unwrap().pmf(i))
+        .collect();
+    // Panel triangles of the black left half (u < 0.5) without the bright texel
+    // are weighted at the floor, far below the bright half, but never zero.
+    let (mut dark, mut bright) = (Vec::new(), Vec::new());
+    for (i, l) in lights.lights.iter().enumerate() {
+        if l.centroid.x < -0.01 {
+            dark.push(pmf[i])
+        } else if l.centroid.x > 0.01 {
+            bright.push(pmf[i])
+        }
+    }
+    let min_bright = bright.iter().cloned().fold(f32::INFINITY, f32::min);
+    let dark_floor = dark.iter().cloned().fold(f32::INFINITY, f32::min);
+    println!("pmf: dark min {dark_floor:.2e}, bright min {min_bright:.2e}");
+    assert!(
+        dark_floor > 0.0,
+        "a light that can emit got probability zero"
+    );
+    assert!(
+        dark_floor < 0.01 * min_bright,
+        "black texels were not down-weighted"
+    );
+    // And the estimate is unbiased: NEE with power picking agrees with the naive estimator.
+    let nee = render_acc(&ps, &settings(24, 24, 256, 21));
+    let naive = render_acc(
+        &ps,
+        &RenderSettings {
+            estimator: Estimator::Naive,
+            ..settings(24, 24, 1024, 22)
+        },
+    );
+    let z = mean_z(&nee, &naive);
+    println!(
+        "textured emitter: NEE {:?} vs naive {:?}: z = {z:.2}",
+        nee.image_mean(),
+        naive.image_mean()
+    );
+    assert!(
+        z.abs() < Z_MAX,
+        "NEE with texel-weighted lights is biased: z = {z}"
+    );
+}
