@@ -282,7 +282,6 @@ fn textured_emitter_scene() -> hemi::scene::Scene {
             tris.push(([a, cc, d], 1));
         }
     }
-    drop(vert);
     for (t, m) in tris {
         s.indices.push(t);
         s.tri_material.push(m);
