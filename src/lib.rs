@@ -14,6 +14,7 @@ pub mod accum;
 pub mod bvh;
 pub mod cpu;
 pub mod geometry;
+pub mod gpu_abi;
 pub mod image_io;
 pub mod integrate;
 pub mod lights;

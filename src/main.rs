@@ -65,8 +65,12 @@ struct RenderArgs {
     /// Uniform sky radiance R,G,B (default: 1,1,1 for scenes without emitters, none otherwise).
     #[arg(long, value_parser = parse_rgb)]
     sky: Option<[f32; 3]>,
+    /// cpu, vulkan, or auto (Vulkan where a device works, else the CPU, saying why).
     #[arg(long, value_enum, default_value_t = Backend::Cpu)]
     backend: Backend,
+    /// Vulkan device by index or (part of its) name, as `hemi info` lists them.
+    #[arg(long)]
+    device: Option<String>,
     /// Worker threads for the CPU backend (default: all cores).
     #[arg(long)]
     threads: Option<usize>,
@@ -146,6 +150,7 @@ fn cmd_render(a: RenderArgs) -> Result<()> {
         sky: a.sky,
         backend: a.backend,
         threads: a.threads,
+        device: a.device.clone(),
     };
     settings.validate()?;
     let t0 = Instant::now();
@@ -170,10 +175,11 @@ fn cmd_render(a: RenderArgs) -> Result<()> {
         None
     };
     let mut progress = Bar(bar);
-    if settings.backend == Backend::Auto {
-        eprintln!("hemi: --backend auto: using the CPU (no Vulkan backend in this build yet)");
-    }
     let (acc, mut report) = hemi::render::render(&prepared, &settings, &mut progress)?;
+    // The scene's own warnings were printed above; these are the render's (e.g. a fallback).
+    for w in report.warnings.iter().skip(prepared.scene.warnings.len()) {
+        eprintln!("hemi: {w}");
+    }
     if let Some(b) = &progress.0 {
         b.finish_and_clear();
     }

@@ -14,7 +14,7 @@
 
 use crate::accum::Accumulator;
 use crate::bvh::{Bvh, BvhStats};
-use crate::cpu::kernel::{Estimator, KernelParams};
+use crate::cpu::kernel::{Estimator, KernelParams, RayCounts};
 use crate::lights::{LightList, LightPick};
 use crate::scene::Scene;
 use glam::Vec3;
@@ -81,6 +81,8 @@ pub struct RenderSettings {
     pub backend: Backend,
     /// Worker threads for the CPU backend; `None` uses every core.
     pub threads: Option<usize>,
+    /// Vulkan device by index or name; `None` picks the best.
+    pub device: Option<String>,
 }
 
 impl Default for RenderSettings {
@@ -97,6 +99,7 @@ impl Default for RenderSettings {
             sky: None,
             backend: Backend::Cpu,
             threads: None,
+            device: None,
         }
     }
 }
@@ -148,6 +151,9 @@ pub struct RenderReport {
     pub scene: String,
     pub backend: &'static str,
     pub device: String,
+    /// Driver name and version (Vulkan only).
+    pub driver: String,
+    /// CPU worker threads (0 for Vulkan).
     pub threads: usize,
     pub width: u32,
     pub height: u32,
@@ -166,6 +172,8 @@ pub struct RenderReport {
     pub bvh: BvhStats,
     pub nonfinite_samples: u64,
     pub image_mean: f64,
+    /// Vulkan only: where the set-up and render time went.
+    pub gpu: Option<GpuReport>,
     pub warnings: Vec<String>,
 }
 
@@ -173,8 +181,8 @@ pub struct RenderReport {
 pub enum RenderError {
     #[error("{0}")]
     Settings(String),
-    #[error("the Vulkan backend is not available in this build yet; use --backend cpu (or auto)")]
-    VulkanUnavailable,
+    #[error("Vulkan backend: {0}")]
+    Vulkan(String),
 }
 
 impl RenderSettings {
@@ -223,7 +231,30 @@ impl RenderSettings {
     }
 }
 
-/// Renders `ps` with `settings`; the CPU backend is the only one in this build.
+/// What the backend-specific part of a render hands back.
+struct BackendRun {
+    backend: &'static str,
+    device: String,
+    driver: String,
+    threads: usize,
+    rays: RayCounts,
+    nonfinite_samples: u64,
+    seconds: f64,
+    reason: StopReason,
+    gpu: Option<GpuReport>,
+}
+
+/// Vulkan specifics of a `--json` report.
+#[derive(Clone, Debug, Serialize)]
+pub struct GpuReport {
+    pub seconds: crate::vk::renderer::GpuSeconds,
+    pub dispatches: u32,
+    pub float64: bool,
+}
+
+/// Renders `ps` with `settings` on the backend it names. `Backend::Auto` uses
+/// a Vulkan device when one works and otherwise the CPU, with a warning
+/// saying why.
 pub fn render(
     ps: &PreparedScene,
     settings: &RenderSettings,
@@ -231,13 +262,6 @@ pub fn render(
 ) -> Result<(Accumulator, RenderReport), RenderError> {
     settings.validate()?;
     let mut warnings = ps.scene.warnings.clone();
-    match settings.backend {
-        Backend::Cpu => {}
-        Backend::Auto => warnings.push(
-            "--backend auto: using the CPU (the Vulkan backend is not in this build yet)".into(),
-        ),
-        Backend::Vulkan => return Err(RenderError::VulkanUnavailable),
-    }
     let sky = settings.effective_sky(&ps.scene);
     let params = KernelParams {
         width: settings.width,
@@ -248,37 +272,35 @@ pub fn render(
         light_pick: settings.light_pick,
         sky: sky.map(Vec3::from),
     };
-    let pool = {
-        let mut b = rayon::ThreadPoolBuilder::new();
-        if let Some(t) = settings.threads {
-            b = b.num_threads(t.max(1));
-        }
-        b.build()
-            .map_err(|e| RenderError::Settings(format!("cannot start worker threads: {e}")))?
-    };
-    let threads = pool.current_num_threads();
     let mut acc = Accumulator::new(settings.width, settings.height);
-    let (stats, reason) = pool.install(|| {
-        crate::cpu::render::render(
-            ps,
-            &params,
-            &mut acc,
-            settings.spp,
-            settings.time_limit,
-            progress,
-        )
-    });
-    let rays = stats.rays;
+    let run = match settings.backend {
+        Backend::Cpu => render_cpu(ps, settings, &params, &mut acc, progress)?,
+        Backend::Vulkan => render_vulkan(ps, settings, &params, &mut acc, progress)
+            .map_err(|e| RenderError::Vulkan(e.to_string()))?,
+        Backend::Auto => match render_vulkan(ps, settings, &params, &mut acc, progress) {
+            Ok(run) => run,
+            Err(e) => {
+                warnings.push(format!(
+                    "--backend auto: using the CPU because Vulkan failed: {e}"
+                ));
+                acc = Accumulator::new(settings.width, settings.height);
+                render_cpu(ps, settings, &params, &mut acc, progress)?
+            }
+        },
+    };
+    let rays = run.rays;
+    let seconds = run.seconds.max(1e-9);
     let report = RenderReport {
         version: VERSION,
         scene: ps.scene.source.clone(),
-        backend: "cpu",
-        device: cpu_name(),
-        threads,
+        backend: run.backend,
+        device: run.device,
+        driver: run.driver,
+        threads: run.threads,
         width: settings.width,
         height: settings.height,
         spp: acc.spp,
-        stop_reason: reason,
+        stop_reason: run.reason,
         seed: settings.seed,
         max_depth: settings.max_depth,
         estimator: settings.estimator,
@@ -287,25 +309,88 @@ pub fn render(
         seconds: Seconds {
             load: 0.0,
             bvh_build: ps.bvh_seconds,
-            render: stats.seconds,
+            render: run.seconds,
         },
         rays: RayReport {
             total: rays.total(),
             camera: rays.camera,
             bounce: rays.bounce,
             shadow: rays.shadow,
-            per_second: rays.total() as f64 / stats.seconds.max(1e-9),
+            per_second: rays.total() as f64 / seconds,
         },
         samples_per_second: acc.spp as f64 * settings.width as f64 * settings.height as f64
-            / stats.seconds.max(1e-9),
+            / seconds,
         triangles: ps.scene.triangle_count(),
         lights: ps.lights.len(),
         bvh: ps.bvh.stats(),
-        nonfinite_samples: stats.nonfinite_samples,
+        nonfinite_samples: run.nonfinite_samples,
         image_mean: acc.image_mean().0,
+        gpu: run.gpu,
         warnings,
     };
     Ok((acc, report))
+}
+
+fn render_cpu(
+    ps: &PreparedScene,
+    settings: &RenderSettings,
+    params: &KernelParams,
+    acc: &mut Accumulator,
+    progress: &mut dyn Progress,
+) -> Result<BackendRun, RenderError> {
+    let pool = {
+        let mut b = rayon::ThreadPoolBuilder::new();
+        if let Some(t) = settings.threads {
+            b = b.num_threads(t.max(1));
+        }
+        b.build()
+            .map_err(|e| RenderError::Settings(format!("cannot start worker threads: {e}")))?
+    };
+    let (stats, reason) = pool.install(|| {
+        crate::cpu::render::render(ps, params, acc, settings.spp, settings.time_limit, progress)
+    });
+    Ok(BackendRun {
+        backend: "cpu",
+        device: cpu_name(),
+        driver: String::new(),
+        threads: pool.current_num_threads(),
+        rays: stats.rays,
+        nonfinite_samples: stats.nonfinite_samples,
+        seconds: stats.seconds,
+        reason,
+        gpu: None,
+    })
+}
+
+fn render_vulkan(
+    ps: &PreparedScene,
+    settings: &RenderSettings,
+    params: &KernelParams,
+    acc: &mut Accumulator,
+    progress: &mut dyn Progress,
+) -> Result<BackendRun, crate::vk::VkError> {
+    use crate::vk::{Context, ContextOptions, VulkanRenderer};
+    let t = Instant::now();
+    let ctx = Context::new(&ContextOptions::from_env(settings.device.clone()))?;
+    let context_seconds = t.elapsed().as_secs_f64();
+    let mut r = VulkanRenderer::new(&ctx, ps)?;
+    r.times.context = context_seconds;
+    let (stats, reason) = r.render(ps, params, acc, settings.spp, settings.time_limit, progress)?;
+    Ok(BackendRun {
+        backend: "vulkan",
+        device: ctx.info.name.clone(),
+        driver: ctx.info.driver.clone(),
+        threads: 0,
+        rays: stats.rays,
+        nonfinite_samples: stats.nonfinite_samples,
+        seconds: stats.seconds,
+        reason,
+        gpu: Some(GpuReport {
+            seconds: r.times.clone(),
+            dispatches: stats.dispatches,
+            float64: ctx.float64,
+        }),
+    })
 }
 
 fn cpu_name() -> String {

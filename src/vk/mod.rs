@@ -1,8 +1,28 @@
-//! The Vulkan module: the only place with `unsafe`. For now it answers
-//! `hemi info`: which devices there are and whether each supports ray query.
-//! The loader is opened at run time, so a machine without Vulkan still runs
-//! the CPU path.
+//! The Vulkan backend, and the only module with `unsafe`: every unsafe block
+//! wraps one driver call and says why it is sound.
+//!
+//! * [`context`]: loader (opened at run time, so a machine without Vulkan still
+//!   runs the CPU path), instance, device choice, queue, allocator, validation.
+//! * [`buffer`]: storage buffers from `gpu-allocator`, uploads and readback.
+//! * [`shaders`]: the GLSL sources in `shaders/`, compiled by shaderc with the
+//!   ABI macros of [`crate::gpu_abi`].
+//! * [`pipeline`]: compute pipeline, descriptor set, push constants.
+//! * [`renderer`]: the scene on the device and the progressive dispatch loop.
+//! * [`fault`]: fault injection for the error-path tests.
+//!
+//! `hemi info` uses [`list_devices`].
 #![allow(unsafe_code)]
+
+pub mod buffer;
+pub mod context;
+pub mod fault;
+pub mod pipeline;
+pub mod renderer;
+pub mod shaders;
+
+pub use buffer::Buffer;
+pub use context::{Context, ContextOptions, ValidationLog};
+pub use renderer::VulkanRenderer;
 
 use ash::vk;
 use serde::Serialize;
@@ -17,17 +37,44 @@ pub struct DeviceInfo {
     pub driver: String,
     pub ray_query: bool,
     pub acceleration_structure: bool,
+    #[serde(skip)]
+    pub device_type: vk::PhysicalDeviceType,
 }
 
 #[derive(Debug, thiserror::Error)]
 pub enum VkError {
     #[error("no Vulkan loader found ({0})")]
     NoLoader(String),
-    #[error("Vulkan call {call} failed: {result}")]
+    #[error("no Vulkan device found")]
+    NoDevice,
+    #[error("Vulkan call {call} failed: {result}{}", hint(*result))]
     Call {
         call: &'static str,
         result: vk::Result,
     },
+    #[error("shader {file}: {message}")]
+    Shader { file: String, message: String },
+    #[error("{0}")]
+    Other(String),
+}
+
+impl VkError {
+    pub fn call(call: &'static str, result: vk::Result) -> VkError {
+        VkError::Call { call, result }
+    }
+}
+
+fn hint(r: vk::Result) -> &'static str {
+    match r {
+        vk::Result::ERROR_DEVICE_LOST => {
+            " (the device was lost: a driver reset, a GPU hang, or a kernel that ran too long)"
+        }
+        vk::Result::ERROR_OUT_OF_DEVICE_MEMORY => {
+            " (out of device memory: try a smaller image or scene)"
+        }
+        vk::Result::ERROR_OUT_OF_HOST_MEMORY => " (out of host memory)",
+        _ => "",
+    }
 }
 
 fn version(v: u32) -> String {
@@ -48,54 +95,48 @@ pub fn list_devices() -> Result<Vec<DeviceInfo>, VkError> {
         .api_version(vk::API_VERSION_1_2);
     let info = vk::InstanceCreateInfo::default().application_info(&app);
     // SAFETY: `info` and what it points to outlive the call.
-    let instance =
-        unsafe { entry.create_instance(&info, None) }.map_err(|result| VkError::Call {
-            call: "vkCreateInstance",
-            result,
-        })?;
-    let result = (|| {
-        // SAFETY: `instance` is a live instance.
-        let devices =
-            unsafe { instance.enumerate_physical_devices() }.map_err(|result| VkError::Call {
-                call: "vkEnumeratePhysicalDevices",
-                result,
-            })?;
-        let mut out = Vec::new();
-        for (index, &pd) in devices.iter().enumerate() {
-            let mut driver = vk::PhysicalDeviceDriverProperties::default();
-            let mut props2 = vk::PhysicalDeviceProperties2::default().push_next(&mut driver);
-            // SAFETY: `pd` comes from this instance; the output chain lives on the stack.
-            unsafe { instance.get_physical_device_properties2(pd, &mut props2) };
-            let props = props2.properties;
-            // SAFETY: `pd` comes from this instance.
-            let exts = unsafe { instance.enumerate_device_extension_properties(pd) }.map_err(
-                |result| VkError::Call {
-                    call: "vkEnumerateDeviceExtensionProperties",
-                    result,
-                },
-            )?;
-            let has = |name: &CStr| exts.iter().any(|e| e.extension_name_as_c_str() == Ok(name));
-            let cstr = |s: Result<&CStr, _>| {
-                s.map(|c: &CStr| c.to_string_lossy().into_owned())
-                    .unwrap_or_default()
-            };
-            out.push(DeviceInfo {
-                index,
-                name: cstr(props.device_name_as_c_str()),
-                kind: format!("{:?}", props.device_type),
-                api_version: version(props.api_version),
-                driver: format!(
-                    "{} {}",
-                    cstr(driver.driver_name_as_c_str()),
-                    cstr(driver.driver_info_as_c_str())
-                ),
-                ray_query: has(ash::khr::ray_query::NAME),
-                acceleration_structure: has(ash::khr::acceleration_structure::NAME),
-            });
-        }
-        Ok(out)
-    })();
+    let instance = unsafe { entry.create_instance(&info, None) }
+        .map_err(|r| VkError::call("vkCreateInstance", r))?;
+    let result = describe_devices(&instance);
     // SAFETY: nothing created from the instance outlives this point.
     unsafe { instance.destroy_instance(None) };
     result
+}
+
+/// The physical devices of `instance`, in enumeration order.
+pub(crate) fn describe_devices(instance: &ash::Instance) -> Result<Vec<DeviceInfo>, VkError> {
+    // SAFETY: `instance` is a live instance.
+    let devices = unsafe { instance.enumerate_physical_devices() }
+        .map_err(|r| VkError::call("vkEnumeratePhysicalDevices", r))?;
+    let mut out = Vec::new();
+    for (index, &pd) in devices.iter().enumerate() {
+        let mut driver = vk::PhysicalDeviceDriverProperties::default();
+        let mut props2 = vk::PhysicalDeviceProperties2::default().push_next(&mut driver);
+        // SAFETY: `pd` comes from this instance; the output chain lives on the stack.
+        unsafe { instance.get_physical_device_properties2(pd, &mut props2) };
+        let props = props2.properties;
+        // SAFETY: `pd` comes from this instance.
+        let exts = unsafe { instance.enumerate_device_extension_properties(pd) }
+            .map_err(|r| VkError::call("vkEnumerateDeviceExtensionProperties", r))?;
+        let has = |name: &CStr| exts.iter().any(|e| e.extension_name_as_c_str() == Ok(name));
+        let cstr = |s: Result<&CStr, _>| {
+            s.map(|c: &CStr| c.to_string_lossy().into_owned())
+                .unwrap_or_default()
+        };
+        out.push(DeviceInfo {
+            index,
+            name: cstr(props.device_name_as_c_str()),
+            kind: format!("{:?}", props.device_type),
+            api_version: version(props.api_version),
+            driver: format!(
+                "{} {}",
+                cstr(driver.driver_name_as_c_str()),
+                cstr(driver.driver_info_as_c_str())
+            ),
+            ray_query: has(ash::khr::ray_query::NAME),
+            acceleration_structure: has(ash::khr::acceleration_structure::NAME),
+            device_type: props.device_type,
+        });
+    }
+    Ok(out)
 }

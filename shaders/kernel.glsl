@@ -1,0 +1,189 @@
+// Twin of src/cpu/kernel.rs: one path sample (the seed's NEE + cosine-bounce
+// estimator), same function names, same random dimensions, same roulette.
+#ifndef HEMI_KERNEL_GLSL
+#define HEMI_KERNEL_GLSL
+
+#include "common.glsl"
+#include "rng.glsl"
+#include "sampling.glsl"
+#include "geometry.glsl"
+#include "texture.glsl"
+#include "lights.glsl"
+#ifdef HEMI_RAY_QUERY
+#include "trace_rq.glsl"
+#else
+#include "trace_bvh.glsl"
+#endif
+
+struct RayCounts {
+    uint camera;
+    uint bounce;
+    uint shadow;
+};
+
+struct Shading {
+    vec3 albedo;
+    vec3 emission;
+};
+
+vec2 interpolate2(vec2 a, vec2 b, vec2 c, float b1, float b2) {
+    return a * (1.0 - b1 - b2) + b * b1 + c * b2;
+}
+
+vec2 tri_uv(uint set, uvec3 i, float b1, float b2) {
+    if (set == 1u) {
+        return interpolate2(vec2(uv1[2u * i.x], uv1[2u * i.x + 1u]), vec2(uv1[2u * i.y], uv1[2u * i.y + 1u]),
+                            vec2(uv1[2u * i.z], uv1[2u * i.z + 1u]), b1, b2);
+    }
+    return interpolate2(vec2(uv0[2u * i.x], uv0[2u * i.x + 1u]), vec2(uv0[2u * i.y], uv0[2u * i.y + 1u]),
+                        vec2(uv0[2u * i.z], uv0[2u * i.z + 1u]), b1, b2);
+}
+
+Shading shade(uint tri, float b1, float b2, bool need_albedo) {
+    Material mat = materials[tri_material[tri]];
+    uvec3 i = uvec3(indices[3u * tri], indices[3u * tri + 1u], indices[3u * tri + 2u]);
+    Shading s;
+    s.albedo = vec3(0.0);
+    if (need_albedo) {
+        s.albedo = mat.base_color.xyz;
+        if (mat.base_tex.texture != NO_TEXTURE) {
+            vec2 uv = texref_transform(mat.base_tex, tri_uv(mat.base_tex.texcoord, i, b1, b2));
+            s.albedo *= texture_sample(mat.base_tex.texture, uv).xyz;
+        }
+        if (params.vertex_colors != 0u) {
+            s.albedo *= colors[i.x].xyz * (1.0 - b1 - b2) + colors[i.y].xyz * b1 + colors[i.z].xyz * b2;
+        }
+        s.albedo = clamp(s.albedo, vec3(0.0), vec3(1.0));
+    }
+    s.emission = mat.emission;
+    if (s.emission != vec3(0.0) && mat.emissive_tex.texture != NO_TEXTURE) {
+        vec2 uv = texref_transform(mat.emissive_tex, tri_uv(mat.emissive_tex.texcoord, i, b1, b2));
+        s.emission *= texture_sample(mat.emissive_tex.texture, uv).xyz;
+    }
+    return s;
+}
+
+// Camera::direction, with tan(yfov/2) and the aspect ratio computed on the host.
+vec3 camera_direction(float px, float py) {
+    float sx = (2.0 * px / float(params.width) - 1.0) * params.tan_half * params.aspect;
+    float sy = (1.0 - 2.0 * py / float(params.height)) * params.tan_half;
+    vec3 d = params.cam_right * sx;
+    d = d + params.cam_up * sy;
+    d = d + params.cam_back * -1.0;
+    return d;
+}
+
+Ray camera_ray(uint x, uint y, Rng rng) {
+    float px = float(x) + rng_get(rng, DIM_PIXEL_X);
+    float py = float(y) + rng_get(rng, DIM_PIXEL_Y);
+    Ray r;
+    r.origin = params.cam_origin;
+    r.dir = normalize(camera_direction(px, py));
+    r.t_max = uintBitsToFloat(0x7f800000u);
+    return r;
+}
+
+vec3 sample_direct(Rng rng, uint bounce, vec3 hit_p, vec3 origin, vec3 n, vec3 albedo,
+                   inout RayCounts counts) {
+    uint li;
+    float pick_pmf;
+    if (!lights_pick(params.light_pick, hit_p, rng_get(rng, dim_at(bounce, DIM_LIGHT_PICK)), li, pick_pmf)) {
+        return vec3(0.0);
+    }
+    Light light = lights[li];
+    vec2 b;
+    vec3 q = lights_sample_point(li, rng_get(rng, dim_at(bounce, DIM_LIGHT_U)),
+                                 rng_get(rng, dim_at(bounce, DIM_LIGHT_V)), b);
+    vec3 to_light = q - hit_p;
+    float d2 = dot(to_light, to_light);
+    if (!(d2 > 0.0)) {
+        return vec3(0.0);
+    }
+    vec3 wi = to_light / sqrt(d2);
+    float cos_s = dot(n, wi);
+    float cos_l = -dot(light.normal, wi);
+    if (light.double_sided != 0u) {
+        cos_l = abs(cos_l);
+    }
+    if (!(cos_s > 0.0 && cos_l > 0.0)) {
+        return vec3(0.0);
+    }
+    vec3 le = shade(light.tri, b.x, b.y, false).emission;
+    if (le == vec3(0.0)) {
+        return vec3(0.0);
+    }
+    vec3 ln = dot(light.normal, wi) < 0.0 ? light.normal : -light.normal;
+    vec3 target_p = offset_ray_origin(q, ln);
+    counts.shadow++;
+    Ray shadow_ray;
+    shadow_ray.origin = origin;
+    shadow_ray.dir = target_p - origin;
+    shadow_ray.t_max = 1.0;
+    if (trace_occluded(shadow_ray)) {
+        return vec3(0.0);
+    }
+    float pdf_solid_angle = pick_pmf * d2 / (light.area * cos_l);
+    return albedo * FRAC_1_PI * le * (cos_s / pdf_solid_angle);
+}
+
+vec3 trace_path(uint x, uint y, uint sample_index, inout RayCounts counts) {
+    uint pixel = y * params.width + x;
+    Rng rng = Rng(pixel, sample_index, params.seed);
+    Ray ray = camera_ray(x, y, rng);
+    counts.camera++;
+    vec3 beta = vec3(1.0);
+    vec3 radiance = vec3(0.0);
+    bool nee = params.estimator == ESTIMATOR_NEE && params.light_count > 0u;
+    uint bounce = 0u;
+    while (true) {
+        Hit hit;
+        if (!trace_closest(ray, hit)) {
+            if (params.has_sky != 0u) {
+                radiance += beta * params.sky;
+            }
+            break;
+        }
+        uint tri = hit.tri;
+        vec3 ng = triangle_normal(tri);
+        bool front = dot(ng, ray.dir) < 0.0;
+        Material mat = materials[tri_material[tri]];
+        bool last = bounce + 1u >= params.max_depth;
+        Shading s = shade(tri, hit.b1, hit.b2, !last);
+        if ((bounce == 0u || !nee) && (front || mat.double_sided != 0u)) {
+            radiance += beta * s.emission;
+        }
+        if (last || s.albedo == vec3(0.0)) {
+            break;
+        }
+        vec3 n = front ? ng : -ng;
+        uvec3 vi = uvec3(indices[3u * tri], indices[3u * tri + 1u], indices[3u * tri + 2u]);
+        vec3 hit_p = position(vi.x) * (1.0 - hit.b1 - hit.b2) + position(vi.y) * hit.b1 + position(vi.z) * hit.b2;
+        vec3 origin = offset_ray_origin(hit_p, n);
+        if (nee) {
+            radiance += beta * sample_direct(rng, bounce, hit_p, origin, n, s.albedo, counts);
+        }
+        vec3 t, b;
+        frame_from_normal(n, t, b);
+        vec3 local = cosine_hemisphere(rng_get(rng, dim_at(bounce, DIM_BSDF_U)),
+                                       rng_get(rng, dim_at(bounce, DIM_BSDF_V)));
+        vec3 dir = t * local.x + b * local.y + n * local.z;
+        beta *= s.albedo;
+        if (bounce + 1u >= RR_START_BOUNCE) {
+            float survive = min(max(max(beta.x, beta.y), beta.z), 1.0);
+            if (survive < 1.0) {
+                if (rng_get(rng, dim_at(bounce, DIM_ROULETTE)) >= survive) {
+                    break;
+                }
+                beta /= survive;
+            }
+        }
+        ray.origin = origin;
+        ray.dir = dir;
+        ray.t_max = uintBitsToFloat(0x7f800000u);
+        counts.bounce++;
+        bounce++;
+    }
+    return radiance;
+}
+
+#endif

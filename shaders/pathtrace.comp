@@ -1,0 +1,33 @@
+#version 460
+// Entry point of the GPU path tracer (twin of src/cpu/render.rs's per-pixel
+// loop): one invocation per pixel sums `sample_count` samples starting at
+// `sample_base`; the host adds each dispatch into its f64 accumulator.
+#include "kernel.glsl"
+
+layout(local_size_x = WORKGROUP_X, local_size_y = WORKGROUP_Y, local_size_z = 1) in;
+
+void main() {
+    uvec2 px = gl_GlobalInvocationID.xy;
+    if (px.x >= params.width || px.y >= params.height) {
+        return;
+    }
+    RayCounts counts = RayCounts(0u, 0u, 0u);
+    vec3 sum = vec3(0.0);
+    vec3 sum_sq = vec3(0.0);
+    float nonfinite = 0.0;
+    for (uint s = 0u; s < params.sample_count; s++) {
+        vec3 l = trace_path(px.x, px.y, params.sample_base + s, counts);
+        if (any(isinf(l)) || any(isnan(l))) {
+            nonfinite += 1.0;
+            continue;
+        }
+        sum += l;
+        sum_sq += l * l;
+    }
+    uint pixel = px.y * params.width + px.x;
+    accum[2u * pixel] = vec4(sum, nonfinite);
+    accum[2u * pixel + 1u] = vec4(sum_sq, 0.0);
+    atomicAdd(ray_counts[0], counts.camera);
+    atomicAdd(ray_counts[1], counts.bounce);
+    atomicAdd(ray_counts[2], counts.shadow);
+}

@@ -1,0 +1,33 @@
+// Twin of src/sampling/warp.rs and the CDF search of src/sampling/distribution.rs.
+#ifndef HEMI_SAMPLING_GLSL
+#define HEMI_SAMPLING_GLSL
+
+const float PI = 3.14159265358979323846;
+const float FRAC_1_PI = 0.318309886183790671538;
+
+// Cosine-weighted direction on +Z (pdf cosθ/π).
+vec3 cosine_hemisphere(float r1, float r2) {
+    float phi = 2.0 * PI * r1;
+    float sin_theta = sqrt(max(1.0 - r2, 0.0));
+    return vec3(cos(phi) * sin_theta, sin(phi) * sin_theta, sqrt(r2));
+}
+
+// Orthonormal (t, b) with t × b = n (Duff et al., JCGT 2017).
+void frame_from_normal(vec3 n, out vec3 t, out vec3 b) {
+    float sign_z = n.z >= 0.0 ? 1.0 : -1.0;
+    // copysign(1, -0.0) is -1: keep Rust's sign for a negative zero.
+    if (n.z == 0.0 && floatBitsToUint(n.z) != 0u) {
+        sign_z = -1.0;
+    }
+    float a = -1.0 / (sign_z + n.z);
+    float bb = n.x * n.y * a;
+    t = vec3(1.0 + sign_z * n.x * n.x * a, sign_z * bb, -sign_z * n.x);
+    b = vec3(bb, sign_z + n.y * n.y * a, -n.y);
+}
+
+// Uniform barycentrics (b1, b2) by folding the unit square.
+vec2 uniform_triangle(float u, float v) {
+    return u + v > 1.0 ? vec2(1.0 - u, 1.0 - v) : vec2(u, v);
+}
+
+#endif

@@ -1,0 +1,581 @@
+//! The scene on the device and the progressive dispatch loop.
+//!
+//! [`VulkanRenderer::new`] uploads the prepared scene exactly as the CPU uses
+//! it: positions, indices, per-triangle material and normal, the BVH nodes and
+//! leaf-ordered triangles as the CPU builder flattened them, materials, linear
+//! texels, the lights with their CDF and pmf, and the light clusters.
+//! [`VulkanRenderer::render`] then dispatches a few samples per pixel at a time
+//! (each dispatch sized to take about [`DISPATCH_SECONDS`]), reads the
+//! dispatch's f32 per-pixel sums back and adds them into the f64
+//! [`Accumulator`], so the mean stays exact at any sample count.
+
+use super::pipeline::ComputePipeline;
+use super::shaders::{self, Variant};
+use super::{Buffer, Context, VkError};
+use crate::accum::Accumulator;
+use crate::bvh::Bvh;
+use crate::cpu::kernel::{Estimator, KernelParams, RayCounts};
+use crate::gpu_abi::*;
+use crate::lights::{LightList, LightPick};
+use crate::render::{PreparedScene, Progress, StopReason};
+use crate::scene::texture::WrapMode;
+use crate::scene::Scene;
+use ash::vk;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+/// Target length of one dispatch: short enough that a desktop GPU never
+/// stalls its display for long, long enough to amortise the readback.
+pub const DISPATCH_SECONDS: f64 = 0.05;
+/// Most samples per pixel in one dispatch (f32 sums of this many samples are
+/// exact to about 1e-5 relative, before they join the f64 accumulator).
+pub const MAX_BATCH: u32 = 256;
+
+/// Where the time of setting up and running went, in seconds.
+#[derive(Clone, Debug, Default, serde::Serialize)]
+pub struct GpuSeconds {
+    pub context: f64,
+    pub upload: f64,
+    pub bvh_upload: f64,
+    pub shader_compile: f64,
+    pub pipeline: f64,
+    pub dispatch: f64,
+    pub readback: f64,
+}
+
+#[derive(Clone, Debug, Default)]
+pub struct GpuRenderStats {
+    pub rays: RayCounts,
+    pub nonfinite_samples: u64,
+    pub seconds: f64,
+    pub dispatches: u32,
+}
+
+/// Per-pixel sums of one dispatch: `[sum.rgb, non-finite count, sum_sq.rgb, 0]`.
+pub struct Batch {
+    pub sums: Vec<[f32; 8]>,
+    pub rays: RayCounts,
+}
+
+struct SceneBuffers {
+    /// In binding order, except the per-render ACCUM, RAY_COUNTS and DEBUG.
+    by_binding: Vec<Option<Buffer>>,
+}
+
+pub struct VulkanRenderer {
+    pipeline: ComputePipeline,
+    conformance: Option<ComputePipeline>,
+    scene: SceneBuffers,
+    ray_counts: Buffer,
+    /// The per-pixel sums of the current image size, and a 16-byte stand-in
+    /// for the buffers a kernel does not use.
+    accum: Option<(u32, u32, Buffer)>,
+    placeholder: Buffer,
+    light_count: u32,
+    cluster_count: u32,
+    vertex_colors: bool,
+    pub times: GpuSeconds,
+    ctx: Arc<Context>,
+}
+
+fn wrap_bits(w: WrapMode) -> u32 {
+    match w {
+        WrapMode::Repeat => WRAP_REPEAT,
+        WrapMode::MirroredRepeat => WRAP_MIRRORED,
+        WrapMode::ClampToEdge => WRAP_CLAMP,
+    }
+}
+
+fn texref(t: &Option<crate::scene::TextureRef>) -> GpuTexRef {
+    match t {
+        None => GpuTexRef {
+            texture: NO_TEXTURE,
+            ..Default::default()
+        },
+        Some(t) => {
+            let m = t.uv_transform;
+            GpuTexRef {
+                row0: [m[0][0], m[0][1], m[0][2], 0.0],
+                row1: [m[1][0], m[1][1], m[1][2], 0.0],
+                texture: t.texture,
+                texcoord: t.texcoord,
+                _pad: [0; 2],
+            }
+        }
+    }
+}
+
+fn materials(scene: &Scene) -> Vec<GpuMaterial> {
+    scene
+        .materials
+        .iter()
+        .map(|m| GpuMaterial {
+            base_color: m.base_color,
+            emission: m.emission,
+            double_sided: m.double_sided as u32,
+            base_tex: texref(&m.base_color_texture),
+            emissive_tex: texref(&m.emissive_texture),
+        })
+        .collect()
+}
+
+fn textures(scene: &Scene) -> Result<(Vec<GpuTexture>, Vec<[f32; 4]>), VkError> {
+    let mut descs = Vec::new();
+    let mut texels = Vec::new();
+    for t in &scene.textures {
+        let offset = u32::try_from(texels.len())
+            .map_err(|_| VkError::Other("the scene's textures exceed 2³² texels".into()))?;
+        descs.push(GpuTexture {
+            width: t.width,
+            height: t.height,
+            offset,
+            flags: wrap_bits(t.wrap_s)
+                | (wrap_bits(t.wrap_t) << 2)
+                | ((t.nearest as u32) * TEX_NEAREST),
+        });
+        texels.extend_from_slice(&t.texels);
+    }
+    Ok((descs, texels))
+}
+
+struct LightData {
+    lights: Vec<GpuLight>,
+    cdf: Vec<f32>,
+    pmf: Vec<f32>,
+    clusters: Vec<GpuCluster>,
+    cluster_order: Vec<u32>,
+    cluster_cdf: Vec<f32>,
+    cluster_pmf: Vec<f32>,
+}
+
+fn light_data(list: &LightList) -> LightData {
+    let lights = list
+        .lights
+        .iter()
+        .map(|l| GpuLight {
+            p0: l.p0.to_array(),
+            tri: l.tri,
+            e1: l.e1.to_array(),
+            double_sided: l.double_sided as u32,
+            e2: l.e2.to_array(),
+            area: l.area,
+            normal: l.normal.to_array(),
+            luminance: l.luminance,
+            centroid_pos: l.centroid.to_array(),
+            _pad: 0,
+        })
+        .collect();
+    let (cdf, pmf) = match &list.power_dist {
+        Some(d) => (d.cdf.clone(), (0..d.len()).map(|i| d.pmf(i)).collect()),
+        None => (Vec::new(), Vec::new()),
+    };
+    let mut clusters = Vec::new();
+    let mut cluster_cdf = Vec::new();
+    let mut cluster_pmf = vec![0.0; list.cluster_order.len()];
+    for c in &list.clusters {
+        clusters.push(GpuCluster {
+            center: c.center.to_array(),
+            radius2: c.radius2,
+            power: c.power,
+            first: c.first,
+            count: c.count,
+            cdf_offset: cluster_cdf.len() as u32,
+        });
+        cluster_cdf.extend_from_slice(&c.dist.cdf);
+        for j in 0..c.count as usize {
+            cluster_pmf[c.first as usize + j] = c.dist.pmf(j);
+        }
+    }
+    LightData {
+        lights,
+        cdf,
+        pmf,
+        clusters,
+        cluster_order: list.cluster_order.clone(),
+        cluster_cdf,
+        cluster_pmf,
+    }
+}
+
+fn bvh_tris(bvh: &Bvh) -> Vec<[f32; 9]> {
+    bvh.tris
+        .iter()
+        .map(|[a, b, c]| [a.x, a.y, a.z, b.x, b.y, b.z, c.x, c.y, c.z])
+        .collect()
+}
+
+impl VulkanRenderer {
+    pub fn new(ctx: &Arc<Context>, ps: &PreparedScene) -> Result<VulkanRenderer, VkError> {
+        let scene = &ps.scene;
+        if scene.triangle_count() == 0 || ps.bvh.nodes.is_empty() {
+            return Err(VkError::Other("the scene has no triangles to trace".into()));
+        }
+        let mut times = GpuSeconds::default();
+        let t = Instant::now();
+        let max_range = ctx.limits.max_storage_buffer_range as usize;
+        let storage = |bytes: &[u8], name: &str| -> Result<Option<Buffer>, VkError> {
+            if bytes.len() > max_range {
+                return Err(VkError::Other(format!(
+                    "{name} needs {} MiB in one storage buffer; {} allows {} MiB",
+                    bytes.len() >> 20,
+                    ctx.info.name,
+                    max_range >> 20
+                )));
+            }
+            Buffer::storage(ctx, bytes, name).map(Some)
+        };
+        let textured = scene.features.textured;
+        let tri_normal: Vec<[f32; 3]> = ps.tri_normal.iter().map(|n| n.to_array()).collect();
+        let (tex_descs, texels) = textures(scene)?;
+        let ld = light_data(&ps.lights);
+        let empty: &[u8] = &[];
+        let mut by_binding: Vec<Option<Buffer>> = (0..binding::COUNT).map(|_| None).collect();
+        let mut put = |b: u32, buf: Option<Buffer>| by_binding[b as usize] = buf;
+        put(
+            binding::POSITIONS,
+            storage(bytemuck::cast_slice(&scene.positions), "positions")?,
+        );
+        put(
+            binding::INDICES,
+            storage(bytemuck::cast_slice(&scene.indices), "indices")?,
+        );
+        // Texture coordinates and colours only where a scene uses them.
+        fn used(set: &[[f32; 2]], used: bool) -> &[u8] {
+            if used {
+                bytemuck::cast_slice(set)
+            } else {
+                &[]
+            }
+        }
+        put(binding::UV0, storage(used(&scene.uv0, textured), "uv0")?);
+        put(
+            binding::UV1,
+            storage(used(&scene.uv1, textured && scene.features.uv1), "uv1")?,
+        );
+        let colors = if scene.features.vertex_colors {
+            bytemuck::cast_slice(&scene.colors)
+        } else {
+            empty
+        };
+        put(binding::COLORS, storage(colors, "colors")?);
+        put(
+            binding::TRI_MATERIAL,
+            storage(bytemuck::cast_slice(&scene.tri_material), "tri_material")?,
+        );
+        put(
+            binding::TRI_NORMAL,
+            storage(bytemuck::cast_slice(&tri_normal), "tri_normal")?,
+        );
+        put(
+            binding::MATERIALS,
+            storage(bytemuck::cast_slice(&materials(scene)), "materials")?,
+        );
+        put(
+            binding::TEXTURES,
+            storage(bytemuck::cast_slice(&tex_descs), "textures")?,
+        );
+        put(
+            binding::TEXELS,
+            storage(bytemuck::cast_slice(&texels), "texels")?,
+        );
+        put(
+            binding::LIGHTS,
+            storage(bytemuck::cast_slice(&ld.lights), "lights")?,
+        );
+        put(
+            binding::LIGHT_CDF,
+            storage(bytemuck::cast_slice(&ld.cdf), "light_cdf")?,
+        );
+        put(
+            binding::LIGHT_PMF,
+            storage(bytemuck::cast_slice(&ld.pmf), "light_pmf")?,
+        );
+        put(
+            binding::CLUSTERS,
+            storage(bytemuck::cast_slice(&ld.clusters), "clusters")?,
+        );
+        put(
+            binding::CLUSTER_ORDER,
+            storage(bytemuck::cast_slice(&ld.cluster_order), "cluster_order")?,
+        );
+        put(
+            binding::CLUSTER_CDF,
+            storage(bytemuck::cast_slice(&ld.cluster_cdf), "cluster_cdf")?,
+        );
+        put(
+            binding::CLUSTER_PMF,
+            storage(bytemuck::cast_slice(&ld.cluster_pmf), "cluster_pmf")?,
+        );
+        times.upload = t.elapsed().as_secs_f64();
+        let t = Instant::now();
+        put(
+            binding::NODES,
+            storage(bytemuck::cast_slice(&ps.bvh.nodes), "bvh_nodes")?,
+        );
+        put(
+            binding::BVH_TRIS,
+            storage(bytemuck::cast_slice(&bvh_tris(&ps.bvh)), "bvh_tris")?,
+        );
+        put(
+            binding::TRI_ORDER,
+            storage(bytemuck::cast_slice(&ps.bvh.tri_order), "tri_order")?,
+        );
+        times.bvh_upload = t.elapsed().as_secs_f64();
+        let ray_counts = Buffer::readback(ctx, 16, "ray_counts")?;
+        let (pipeline, compile, create) = Self::make_pipeline(ctx, Variant::PATHTRACE)?;
+        times.shader_compile = compile;
+        times.pipeline = create;
+        Ok(VulkanRenderer {
+            pipeline,
+            conformance: None,
+            scene: SceneBuffers { by_binding },
+            ray_counts,
+            accum: None,
+            placeholder: Buffer::readback(ctx, 16, "placeholder")?,
+            light_count: ps.lights.len() as u32,
+            cluster_count: ps.lights.clusters.len() as u32,
+            vertex_colors: scene.features.vertex_colors,
+            times,
+            ctx: ctx.clone(),
+        })
+    }
+
+    fn make_pipeline(
+        ctx: &Arc<Context>,
+        entry_file: &'static str,
+    ) -> Result<(ComputePipeline, f64, f64), VkError> {
+        let t = Instant::now();
+        let spirv = shaders::compile(&Variant {
+            entry_file,
+            float64: ctx.float64,
+        })?;
+        let compile = t.elapsed().as_secs_f64();
+        let t = Instant::now();
+        let p = ComputePipeline::new(ctx, &spirv)?;
+        Ok((p, compile, t.elapsed().as_secs_f64()))
+    }
+
+    pub fn context(&self) -> &Arc<Context> {
+        &self.ctx
+    }
+
+    /// The push constants for `params`, before the per-dispatch sample range.
+    pub fn gpu_params(&self, ps: &PreparedScene, p: &KernelParams) -> GpuParams {
+        let cam = &ps.scene.camera;
+        let sky = p.sky.unwrap_or_default();
+        GpuParams {
+            cam_origin: cam.origin.to_array(),
+            // The CPU's own expressions, so both sides start from the same floats.
+            tan_half: (0.5 * cam.yfov).tan(),
+            cam_right: cam.world_from_camera.x_axis.to_array(),
+            aspect: p.width as f32 / p.height as f32,
+            cam_up: cam.world_from_camera.y_axis.to_array(),
+            width: p.width,
+            cam_back: cam.world_from_camera.z_axis.to_array(),
+            height: p.height,
+            sky: sky.to_array(),
+            has_sky: p.sky.is_some() as u32,
+            seed: p.seed,
+            max_depth: p.max_depth,
+            sample_base: 0,
+            sample_count: 0,
+            estimator: match p.estimator {
+                Estimator::Naive => ESTIMATOR_NAIVE,
+                Estimator::Nee => ESTIMATOR_NEE,
+            },
+            light_pick: match p.light_pick {
+                LightPick::Uniform => PICK_UNIFORM,
+                LightPick::Power => PICK_POWER,
+                LightPick::Contribution => PICK_CONTRIBUTION,
+            },
+            light_count: self.light_count,
+            cluster_count: self.cluster_count,
+            vertex_colors: self.vertex_colors as u32,
+            _pad: [0; 3],
+        }
+    }
+
+    fn bound_buffers<'a>(&'a self, accum: &'a Buffer, debug: &'a Buffer) -> Vec<&'a Buffer> {
+        (0..binding::COUNT)
+            .map(|b| match b {
+                binding::ACCUM => accum,
+                binding::RAY_COUNTS => &self.ray_counts,
+                binding::DEBUG => debug,
+                _ => self.scene.by_binding[b as usize]
+                    .as_ref()
+                    .expect("every scene binding is uploaded"),
+            })
+            .collect()
+    }
+
+    fn run(
+        &self,
+        pipeline: &ComputePipeline,
+        params: &GpuParams,
+        accum: &Buffer,
+        debug: &Buffer,
+    ) -> Result<(), VkError> {
+        pipeline.bind(&self.bound_buffers(accum, debug));
+        let groups = [
+            params.width.div_ceil(WORKGROUP_X),
+            params.height.div_ceil(WORKGROUP_Y),
+            1,
+        ];
+        let device = &self.ctx.device;
+        let counts = self.ray_counts.raw;
+        self.ctx.submit_and_wait(|cmd| {
+            // SAFETY: `cmd` is recording; the counter buffer is live and 16 bytes long.
+            unsafe { device.cmd_fill_buffer(cmd, counts, 0, vk::WHOLE_SIZE, 0) };
+            let before = [vk::MemoryBarrier::default()
+                .src_access_mask(vk::AccessFlags::TRANSFER_WRITE)
+                .dst_access_mask(vk::AccessFlags::SHADER_READ | vk::AccessFlags::SHADER_WRITE)];
+            // SAFETY: a global barrier between the fill and the dispatch.
+            unsafe {
+                device.cmd_pipeline_barrier(
+                    cmd,
+                    vk::PipelineStageFlags::TRANSFER,
+                    vk::PipelineStageFlags::COMPUTE_SHADER,
+                    vk::DependencyFlags::empty(),
+                    &before,
+                    &[],
+                    &[],
+                )
+            };
+            pipeline.record_dispatch(cmd, params, groups);
+            let after = [vk::MemoryBarrier::default()
+                .src_access_mask(vk::AccessFlags::SHADER_WRITE)
+                .dst_access_mask(vk::AccessFlags::HOST_READ)];
+            // SAFETY: makes the shader's writes visible to the host after the fence.
+            unsafe {
+                device.cmd_pipeline_barrier(
+                    cmd,
+                    vk::PipelineStageFlags::COMPUTE_SHADER,
+                    vk::PipelineStageFlags::HOST,
+                    vk::DependencyFlags::empty(),
+                    &after,
+                    &[],
+                    &[],
+                )
+            };
+        })
+    }
+
+    fn accum_buffer(&self, width: u32, height: u32) -> Result<Buffer, VkError> {
+        let bytes = width as u64 * height as u64 * 32;
+        if bytes > self.ctx.limits.max_storage_buffer_range as u64 {
+            return Err(VkError::Other(format!(
+                "a {width}x{height} image needs {} MiB of per-pixel sums in one buffer; {} allows {} MiB",
+                bytes >> 20,
+                self.ctx.info.name,
+                self.ctx.limits.max_storage_buffer_range >> 20
+            )));
+        }
+        Buffer::readback(&self.ctx, bytes, "accum")
+    }
+
+    /// One dispatch of samples `sample_base .. sample_base + sample_count` for every pixel.
+    pub fn batch(
+        &mut self,
+        params: &GpuParams,
+        sample_base: u32,
+        sample_count: u32,
+    ) -> Result<Batch, VkError> {
+        let (w, h) = (params.width, params.height);
+        if !matches!(&self.accum, Some((aw, ah, _)) if (*aw, *ah) == (w, h)) {
+            self.accum = None;
+            self.accum = Some((w, h, self.accum_buffer(w, h)?));
+        }
+        let accum = &self.accum.as_ref().expect("made above").2;
+        let p = GpuParams {
+            sample_base,
+            sample_count,
+            ..*params
+        };
+        let t = Instant::now();
+        self.run(&self.pipeline, &p, accum, &self.placeholder)?;
+        self.times.dispatch += t.elapsed().as_secs_f64();
+        let t = Instant::now();
+        let sums: Vec<[f32; 8]> = bytemuck::pod_collect_to_vec(
+            &accum.mapped()?[..(params.width * params.height) as usize * 32],
+        );
+        let c: Vec<u32> = bytemuck::pod_collect_to_vec(&self.ray_counts.mapped()?[..12]);
+        self.times.readback += t.elapsed().as_secs_f64();
+        Ok(Batch {
+            sums,
+            rays: RayCounts {
+                camera: c[0] as u64,
+                bounce: c[1] as u64,
+                shadow: c[2] as u64,
+            },
+        })
+    }
+
+    /// The conformance kernel's output: per pixel [`CONFORMANCE_STRIDE`] floats.
+    pub fn conformance(&mut self, params: &GpuParams, sample: u32) -> Result<Vec<f32>, VkError> {
+        if self.conformance.is_none() {
+            self.conformance = Some(Self::make_pipeline(&self.ctx, Variant::CONFORMANCE)?.0);
+        }
+        let n = (params.width * params.height * CONFORMANCE_STRIDE) as usize;
+        let debug = Buffer::readback(&self.ctx, n as u64 * 4, "debug")?;
+        let p = GpuParams {
+            sample_base: sample,
+            sample_count: 1,
+            ..*params
+        };
+        let pipeline = self.conformance.as_ref().expect("made above");
+        self.run(pipeline, &p, &self.placeholder, &debug)?;
+        Ok(bytemuck::pod_collect_to_vec(&debug.mapped()?[..n * 4]))
+    }
+
+    /// Progressive render into `acc` until `target_spp`, the time limit or a stop request.
+    pub fn render(
+        &mut self,
+        ps: &PreparedScene,
+        kp: &KernelParams,
+        acc: &mut Accumulator,
+        target_spp: u32,
+        time_limit: Option<Duration>,
+        progress: &mut dyn Progress,
+    ) -> Result<(GpuRenderStats, StopReason), VkError> {
+        let start = Instant::now();
+        let params = self.gpu_params(ps, kp);
+        let mut stats = GpuRenderStats::default();
+        let mut batch_spp = 1u32;
+        let reason = loop {
+            if acc.spp >= target_spp {
+                break StopReason::SppReached;
+            }
+            if time_limit.is_some_and(|l| start.elapsed() >= l) {
+                break StopReason::TimeLimit;
+            }
+            if progress.should_stop() {
+                break StopReason::Interrupted;
+            }
+            let s0 = acc.spp;
+            let s1 = s0.saturating_add(batch_spp).min(target_spp);
+            let t = Instant::now();
+            let b = self.batch(&params, s0, s1 - s0)?;
+            for (i, s) in b.sums.iter().enumerate() {
+                acc.add(
+                    i,
+                    [s[0] as f64, s[1] as f64, s[2] as f64],
+                    [s[4] as f64, s[5] as f64, s[6] as f64],
+                );
+                stats.nonfinite_samples += s[3] as u64;
+            }
+            acc.spp = s1;
+            stats.rays.add(&b.rays);
+            stats.dispatches += 1;
+            progress.update(acc.spp, target_spp, start.elapsed());
+            let per_spp = t.elapsed().as_secs_f64() / (s1 - s0) as f64;
+            let mut next = (DISPATCH_SECONDS / per_spp.max(1e-9)).clamp(1.0, MAX_BATCH as f64);
+            if let Some(limit) = time_limit {
+                let left = limit.saturating_sub(start.elapsed()).as_secs_f64();
+                next = next.min((left / per_spp.max(1e-9)).max(1.0));
+            }
+            batch_spp = next as u32;
+        };
+        stats.seconds = start.elapsed().as_secs_f64();
+        Ok((stats, reason))
+    }
+}

@@ -1,0 +1,445 @@
+//! The Vulkan backend against its CPU twin.
+//!
+//! * Every shader variant compiles (no device needed), and every struct of
+//!   `gpu_abi` has the same member offsets and array stride in the compiled
+//!   SPIR-V as in Rust.
+//! * Conformance on the same seeds: bit-identical random numbers, the same
+//!   first-hit triangle for ≥ 99.9 % of camera rays, the same per-sample
+//!   radiance (to float tolerance) for ≥ 99 % of samples.
+//! * Images: GPU and CPU renders agree by the per-pixel z-test on the Cornell
+//!   box, the furnace, and two sample models.
+//!
+//! Every device test runs with `VK_LAYER_KHRONOS_validation` and fails on any
+//! warning or error it reports, including leaks at device destruction. Where
+//! there is no Vulkan device a test prints why it skipped; with `CI` set it
+//! fails instead, because CI's machine has lavapipe.
+
+mod common;
+
+use common::{pixel_z_min_p, prepared};
+use hemi::accum::Accumulator;
+use hemi::cpu::kernel::{trace_path, Estimator, KernelParams, RayCounts};
+use hemi::gpu_abi::{self, CONFORMANCE_RANDOMS, CONFORMANCE_STRIDE};
+use hemi::lights::LightPick;
+use hemi::render::{NoProgress, PreparedScene, RenderSettings};
+use hemi::sampling::rand_f32;
+use hemi::scene::{self, builtin, LoadOptions};
+use hemi::vk::shaders::{compile, compile_unoptimized, Variant};
+use hemi::vk::{Context, ContextOptions, ValidationLog, VulkanRenderer};
+use std::collections::HashMap;
+use std::sync::Arc;
+
+const SAMPLES: &str = "../shared/assets/gltf-samples";
+
+/// A validated context, or `None` (with the reason printed) where there is no device.
+fn context(test: &str) -> Option<Arc<Context>> {
+    match Context::new(&ContextOptions {
+        device: None,
+        validation: true,
+    }) {
+        Ok(c) => Some(c),
+        Err(e) => {
+            let msg = format!("{test}: SKIPPED, no usable Vulkan device: {e}");
+            if std::env::var_os("CI").is_some() {
+                panic!("{msg} (CI must have lavapipe)");
+            }
+            eprintln!("{msg}");
+            None
+        }
+    }
+}
+
+/// Runs `f` with a validated context and asserts the layer stayed silent,
+/// including at device destruction (where it reports leaked objects).
+fn with_device(test: &str, f: impl FnOnce(&Arc<Context>)) {
+    let Some(ctx) = context(test) else {
+        return;
+    };
+    let log: Arc<ValidationLog> = ctx.validation_log();
+    println!("{test}: on {} ({})", ctx.info.name, ctx.info.driver);
+    f(&ctx);
+    drop(ctx);
+    let messages = log.messages();
+    assert!(
+        messages.is_empty(),
+        "{test}: validation reported {} message(s):\n{}",
+        messages.len(),
+        messages.join("\n")
+    );
+}
+
+fn kernel_params(ps: &PreparedScene, s: &RenderSettings) -> KernelParams {
+    KernelParams {
+        width: s.width,
+        height: s.height,
+        seed: s.seed,
+        max_depth: s.max_depth,
+        estimator: s.estimator,
+        light_pick: s.light_pick,
+        sky: s.effective_sky(&ps.scene).map(glam::Vec3::from),
+    }
+}
+
+fn gpu_render(ctx: &Arc<Context>, ps: &PreparedScene, s: &RenderSettings) -> Accumulator {
+    let mut r = VulkanRenderer::new(ctx, ps).expect("upload");
+    let mut acc = Accumulator::new(s.width, s.height);
+    let (stats, _) = r
+        .render(
+            ps,
+            &kernel_params(ps, s),
+            &mut acc,
+            s.spp,
+            None,
+            &mut NoProgress,
+        )
+        .expect("render");
+    assert_eq!(stats.nonfinite_samples, 0);
+    acc
+}
+
+fn load(path: &str) -> PreparedScene {
+    prepared(scene::load(&format!("{SAMPLES}/{path}"), &LoadOptions::default()).expect(path))
+}
+
+#[test]
+fn every_shader_variant_compiles() {
+    for entry_file in [Variant::PATHTRACE, Variant::CONFORMANCE] {
+        for float64 in [false, true] {
+            let v = Variant {
+                entry_file,
+                float64,
+            };
+            let words = compile(&v).unwrap_or_else(|e| panic!("{v:?}: {e}"));
+            assert_eq!(words[0], 0x0723_0203, "{v:?}: not SPIR-V");
+        }
+    }
+}
+
+/// The struct layouts glslang chose, read from the SPIR-V decorations:
+/// struct name → (member name → offset), and struct name → array stride.
+fn spirv_layouts(words: &[u32]) -> (HashMap<String, HashMap<String, u32>>, HashMap<String, u32>) {
+    const OP_NAME: u32 = 5;
+    const OP_MEMBER_NAME: u32 = 6;
+    const OP_TYPE_ARRAY: u32 = 28;
+    const OP_TYPE_RUNTIME_ARRAY: u32 = 29;
+    const OP_DECORATE: u32 = 71;
+    const OP_MEMBER_DECORATE: u32 = 72;
+    const DEC_ARRAY_STRIDE: u32 = 6;
+    const DEC_OFFSET: u32 = 35;
+    let string = |ws: &[u32]| -> String {
+        let bytes: Vec<u8> = ws.iter().flat_map(|w| w.to_le_bytes()).collect();
+        let end = bytes.iter().position(|&b| b == 0).unwrap_or(bytes.len());
+        String::from_utf8_lossy(&bytes[..end]).into_owned()
+    };
+    let mut names = HashMap::new();
+    let mut member_names: HashMap<(u32, u32), String> = HashMap::new();
+    let mut offsets: Vec<(u32, u32, u32)> = Vec::new();
+    let mut strides: HashMap<u32, u32> = HashMap::new();
+    let mut array_elem: HashMap<u32, u32> = HashMap::new();
+    let mut i = 5;
+    while i < words.len() {
+        let (count, op) = ((words[i] >> 16) as usize, words[i] & 0xffff);
+        let ins = &words[i..i + count.max(1)];
+        match op {
+            OP_NAME => {
+                names.insert(ins[1], string(&ins[2..]));
+            }
+            OP_MEMBER_NAME => {
+                member_names.insert((ins[1], ins[2]), string(&ins[3..]));
+            }
+            OP_TYPE_ARRAY | OP_TYPE_RUNTIME_ARRAY => {
+                array_elem.insert(ins[1], ins[2]);
+            }
+            OP_DECORATE if ins[2] == DEC_ARRAY_STRIDE => {
+                strides.insert(ins[1], ins[3]);
+            }
+            OP_MEMBER_DECORATE if ins[3] == DEC_OFFSET => offsets.push((ins[1], ins[2], ins[4])),
+            _ => {}
+        }
+        i += count.max(1);
+    }
+    let mut layouts: HashMap<String, HashMap<String, u32>> = HashMap::new();
+    for (ty, member, off) in offsets {
+        let (Some(n), Some(m)) = (names.get(&ty), member_names.get(&(ty, member))) else {
+            continue;
+        };
+        layouts.entry(n.clone()).or_default().insert(m.clone(), off);
+    }
+    let mut stride_by_name = HashMap::new();
+    for (arr, stride) in strides {
+        if let Some(n) = array_elem.get(&arr).and_then(|e| names.get(e)) {
+            stride_by_name.insert(n.clone(), stride);
+        }
+    }
+    (layouts, stride_by_name)
+}
+
+#[test]
+fn gpu_struct_layouts_match_the_compiled_spirv() {
+    let words = compile_unoptimized(&Variant {
+        entry_file: Variant::PATHTRACE,
+        float64: false,
+    })
+    .expect("compile");
+    let (layouts, strides) = spirv_layouts(&words);
+    for l in gpu_abi::LAYOUTS {
+        let got = layouts.get(l.glsl_name).unwrap_or_else(|| {
+            panic!(
+                "struct {} not found in the SPIR-V (have {:?})",
+                l.glsl_name,
+                layouts.keys()
+            )
+        });
+        for (member, offset) in l.members {
+            assert_eq!(
+                got.get(*member).copied(),
+                Some(*offset as u32),
+                "{}.{member}: GLSL offset {:?}, Rust {offset}",
+                l.glsl_name,
+                got.get(*member)
+            );
+        }
+        // Buffer element structs also need the Rust size as their array stride.
+        if let Some(&stride) = strides.get(l.glsl_name) {
+            assert_eq!(stride as usize, l.size, "{} array stride", l.glsl_name);
+        } else if l.glsl_name == "TexRef" {
+            // Only ever nested in Material, twice in a row: the gap between the
+            // two is its size as GLSL sees it.
+            let m = &layouts["Material"];
+            assert_eq!(
+                (m["emissive_tex"] - m["base_tex"]) as usize,
+                l.size,
+                "TexRef size"
+            );
+        } else {
+            assert_eq!(
+                l.glsl_name, "Params",
+                "{} is never an array element",
+                l.glsl_name
+            );
+        }
+        println!(
+            "{}: {} members, size {} match",
+            l.glsl_name,
+            l.members.len(),
+            l.size
+        );
+    }
+}
+
+/// Random numbers, first hits: the conformance kernel against the CPU on `ps`.
+fn check_conformance(ctx: &Arc<Context>, name: &str, ps: &PreparedScene, s: &RenderSettings) {
+    let mut r = VulkanRenderer::new(ctx, ps).expect("upload");
+    let kp = kernel_params(ps, s);
+    let params = r.gpu_params(ps, &kp);
+    let sample = 3;
+    let out = r
+        .conformance(&params, sample)
+        .expect("conformance dispatch");
+    let (mut rand_mismatch, mut tri_mismatch, mut t_mismatch, mut rays) = (0, 0, 0, 0);
+    for y in 0..s.height {
+        for x in 0..s.width {
+            let pixel = y * s.width + x;
+            let o = (pixel * CONFORMANCE_STRIDE) as usize;
+            for d in 0..CONFORMANCE_RANDOMS {
+                let cpu = rand_f32(pixel, sample, d, s.seed);
+                if out[o + d as usize].to_bits() != cpu.to_bits() {
+                    rand_mismatch += 1;
+                }
+            }
+            let rng = hemi::sampling::Rng::new(pixel, sample, s.seed);
+            let ray = hemi::cpu::kernel::camera_ray(ps, &kp, x, y, &rng);
+            let cpu = ps.bvh.intersect(&ray);
+            let h = &out[o + CONFORMANCE_RANDOMS as usize..];
+            let gpu_tri = if h[0] < 0.0 { None } else { Some(h[0] as u32) };
+            rays += 1;
+            if gpu_tri != cpu.map(|c| c.tri) {
+                tri_mismatch += 1;
+            } else if let Some(c) = cpu {
+                // Same triangle: t agrees to a few ulps of single precision.
+                if (h[1] - c.t).abs() > 1e-5 * c.t.max(1.0) {
+                    t_mismatch += 1;
+                }
+            }
+        }
+    }
+    let frac = tri_mismatch as f64 / rays as f64;
+    println!(
+        "{name}: {rays} camera rays, {tri_mismatch} different first hits ({:.4} %), {t_mismatch} t beyond 1e-5, {rand_mismatch} random numbers differ",
+        100.0 * frac
+    );
+    assert_eq!(
+        rand_mismatch, 0,
+        "{name}: the GPU's random numbers differ from the CPU's"
+    );
+    assert!(
+        frac <= 0.001,
+        "{name}: {tri_mismatch}/{rays} first hits differ"
+    );
+    assert_eq!(t_mismatch, 0, "{name}: hit distances differ");
+}
+
+fn settings(width: u32, height: u32, spp: u32, seed: u32) -> RenderSettings {
+    RenderSettings {
+        width,
+        height,
+        spp,
+        seed,
+        ..RenderSettings::default()
+    }
+}
+
+#[test]
+fn random_numbers_and_first_hits_match_the_cpu() {
+    with_device("conformance", |ctx| {
+        let cornell = prepared(builtin::cornell_box());
+        check_conformance(ctx, "cornell", &cornell, &settings(128, 128, 1, 7));
+        let toy = load("ToyCar/glTF/ToyCar.gltf");
+        check_conformance(ctx, "ToyCar", &toy, &settings(128, 128, 1, 7));
+    });
+}
+
+#[test]
+fn per_sample_radiance_matches_the_cpu() {
+    with_device("per-sample radiance", |ctx| {
+        for (name, ps, s) in [
+            (
+                "cornell",
+                prepared(builtin::cornell_box()),
+                settings(64, 64, 1, 5),
+            ),
+            (
+                "cornell-multilight contribution",
+                prepared(builtin::cornell_multilight()),
+                RenderSettings {
+                    light_pick: LightPick::Contribution,
+                    ..settings(64, 64, 1, 5)
+                },
+            ),
+            (
+                "furnace naive",
+                prepared(builtin::furnace(0.8, 1.0)),
+                RenderSettings {
+                    estimator: Estimator::Naive,
+                    ..settings(32, 32, 1, 5)
+                },
+            ),
+        ] {
+            let mut r = VulkanRenderer::new(ctx, &ps).expect("upload");
+            let kp = kernel_params(&ps, &s);
+            let params = r.gpu_params(&ps, &kp);
+            let (mut total, mut close) = (0u64, 0u64);
+            let mut worst = 0f32;
+            for sample in 0..4 {
+                let b = r.batch(&params, sample, 1).expect("dispatch");
+                for y in 0..s.height {
+                    for x in 0..s.width {
+                        let cpu = trace_path(&ps, &kp, x, y, sample, &mut RayCounts::default());
+                        let g = &b.sums[(y * s.width + x) as usize];
+                        let diff = (0..3)
+                            .map(|c| (g[c] - cpu[c]).abs() / cpu[c].abs().max(1e-3))
+                            .fold(0f32, f32::max);
+                        total += 1;
+                        // Float tolerance: the kernels differ only in rounding
+                        // (GLSL's sin/cos/sqrt/division, FMA contraction), which
+                        // stays far below 1e-3 relative along a path that takes
+                        // the same branches.
+                        if diff <= 1e-3 {
+                            close += 1;
+                        } else {
+                            worst = worst.max(diff);
+                        }
+                    }
+                }
+            }
+            let frac = close as f64 / total as f64;
+            println!(
+                "{name}: {close}/{total} samples agree to 1e-3 relative ({:.3} %); the rest diverge (largest relative difference {worst:.3})",
+                100.0 * frac
+            );
+            // The rest take another branch: a bounce ray that grazes an edge
+            // hits the neighbour, or a roulette draw lands within rounding of
+            // its threshold, after which the paths are independent.
+            assert!(
+                frac >= 0.99,
+                "{name}: only {:.3} % of samples agree",
+                100.0 * frac
+            );
+        }
+    });
+}
+
+/// The per-pixel z-test of two independent renders (different seeds) of the same estimator.
+fn assert_images_agree(name: &str, gpu: &Accumulator, cpu: &Accumulator) {
+    let (p, threshold, worst) = pixel_z_min_p(gpu, cpu, 1e-3);
+    let (gm, gse) = gpu.image_mean();
+    let (cm, cse) = cpu.image_mean();
+    println!("{name}: GPU mean {gm:.5} ± {gse:.5}, CPU {cm:.5} ± {cse:.5}; min p {p:.3e} (Šidák threshold {threshold:.3e}, pixel {worst})");
+    assert!(p > threshold, "{name}: pixel {worst} differs (p = {p:.3e})");
+    let z = (gm - cm) / (gse * gse + cse * cse).sqrt();
+    assert!(
+        z.abs() < 4.0,
+        "{name}: image means differ by {z:.2} standard errors"
+    );
+}
+
+#[test]
+fn gpu_images_agree_with_cpu_images() {
+    with_device("images", |ctx| {
+        let cases: Vec<(&str, PreparedScene, RenderSettings)> = vec![
+            (
+                "cornell",
+                prepared(builtin::cornell_box()),
+                settings(48, 48, 256, 1),
+            ),
+            (
+                "furnace",
+                prepared(builtin::furnace(0.8, 1.0)),
+                RenderSettings {
+                    max_depth: 200,
+                    ..settings(24, 24, 128, 1)
+                },
+            ),
+            (
+                "EmissiveStrengthTest",
+                load("EmissiveStrengthTest/glTF-Binary/EmissiveStrengthTest.glb"),
+                settings(48, 32, 128, 1),
+            ),
+            (
+                "TextureSettingsTest",
+                load("TextureSettingsTest/glTF-Binary/TextureSettingsTest.glb"),
+                RenderSettings {
+                    sky: Some([1.0; 3]),
+                    ..settings(48, 48, 64, 1)
+                },
+            ),
+        ];
+        for (name, ps, s) in cases {
+            let gpu = gpu_render(ctx, &ps, &s);
+            // The CPU reference gets 4× the samples and another seed: independent.
+            let cpu_settings = RenderSettings {
+                spp: 4 * s.spp,
+                seed: 1000 + s.seed,
+                ..s.clone()
+            };
+            let cpu = common::render_acc(&ps, &cpu_settings);
+            assert_images_agree(name, &gpu, &cpu);
+        }
+        // The furnace has an analytic answer: Le / (1 − albedo) = 5.
+        let ps = prepared(builtin::furnace(0.8, 1.0));
+        let acc = gpu_render(
+            ctx,
+            &ps,
+            &RenderSettings {
+                max_depth: 400,
+                ..settings(16, 16, 256, 2)
+            },
+        );
+        let (mean, se) = acc.image_mean();
+        println!("furnace on the GPU: {mean:.5} ± {se:.5} (expected 5)");
+        assert!(
+            ((mean - 5.0) / se).abs() < 4.0,
+            "furnace mean {mean} ± {se}, expected 5"
+        );
+    });
+}
