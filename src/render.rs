@@ -275,18 +275,20 @@ pub fn render(
     let mut acc = Accumulator::new(settings.width, settings.height);
     let run = match settings.backend {
         Backend::Cpu => render_cpu(ps, settings, &params, &mut acc, progress)?,
-        Backend::Vulkan => render_vulkan(ps, settings, &params, &mut acc, progress)
+        Backend::Vulkan => render_vulkan(ps, settings, &params, &mut acc, progress, &mut warnings)
             .map_err(|e| RenderError::Vulkan(e.to_string()))?,
-        Backend::Auto => match render_vulkan(ps, settings, &params, &mut acc, progress) {
-            Ok(run) => run,
-            Err(e) => {
-                warnings.push(format!(
-                    "--backend auto: using the CPU because Vulkan failed: {e}"
-                ));
-                acc = Accumulator::new(settings.width, settings.height);
-                render_cpu(ps, settings, &params, &mut acc, progress)?
+        Backend::Auto => {
+            match render_vulkan(ps, settings, &params, &mut acc, progress, &mut warnings) {
+                Ok(run) => run,
+                Err(e) => {
+                    warnings.push(format!(
+                        "--backend auto: using the CPU because Vulkan failed: {e}"
+                    ));
+                    acc = Accumulator::new(settings.width, settings.height);
+                    render_cpu(ps, settings, &params, &mut acc, progress)?
+                }
             }
-        },
+        }
     };
     let rays = run.rays;
     let seconds = run.seconds.max(1e-9);
@@ -368,6 +370,7 @@ fn render_vulkan(
     params: &KernelParams,
     acc: &mut Accumulator,
     progress: &mut dyn Progress,
+    warnings: &mut Vec<String>,
 ) -> Result<BackendRun, crate::vk::VkError> {
     use crate::vk::{Context, ContextOptions, VulkanRenderer};
     let t = Instant::now();
@@ -376,19 +379,35 @@ fn render_vulkan(
     let mut r = VulkanRenderer::new(&ctx, ps)?;
     r.times.context = context_seconds;
     let (stats, reason) = r.render(ps, params, acc, settings.spp, settings.time_limit, progress)?;
+    let (device, driver, float64, times) = (
+        ctx.info.name.clone(),
+        ctx.info.driver.clone(),
+        ctx.float64,
+        r.times.clone(),
+    );
+    // Dropped here so that the validation layer's report at device destruction
+    // (leaks) is in the log too.
+    let log = ctx.validation_log();
+    drop(r);
+    drop(ctx);
+    warnings.extend(
+        log.messages()
+            .into_iter()
+            .map(|m| format!("validation: {m}")),
+    );
     Ok(BackendRun {
         backend: "vulkan",
-        device: ctx.info.name.clone(),
-        driver: ctx.info.driver.clone(),
+        device,
+        driver,
         threads: 0,
         rays: stats.rays,
         nonfinite_samples: stats.nonfinite_samples,
         seconds: stats.seconds,
         reason,
         gpu: Some(GpuReport {
-            seconds: r.times.clone(),
+            seconds: times,
             dispatches: stats.dispatches,
-            float64: ctx.float64,
+            float64,
         }),
     })
 }

@@ -154,8 +154,11 @@ impl Context {
         }
         fault::check("vkCreateInstance")?;
         // SAFETY: `info` and everything it points to live until the call returns.
-        let instance = unsafe { entry.create_instance(&info, None) }
-            .map_err(|r| VkError::call("vkCreateInstance", r))?;
+        let instance = unsafe { entry.create_instance(&info, None) }.map_err(|r| match r {
+            // What the loader says when it found no driver at all.
+            vk::Result::ERROR_INCOMPATIBLE_DRIVER => VkError::NoDevice,
+            r => VkError::call("vkCreateInstance", r),
+        })?;
         let mut partial = Partial {
             entry: Some(entry),
             instance: Some(instance),

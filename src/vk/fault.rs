@@ -1,40 +1,46 @@
 //! Fault injection for the Vulkan error paths, so tests can make a device
 //! fail on demand on any driver (lavapipe in CI included).
 //!
-//! `HEMI_VK_FAULT=CALL[:N]` makes the `N`th (default: first) call named
-//! `CALL` in this process fail with the error a real driver would return for
-//! it: `VK_ERROR_DEVICE_LOST` for `vkQueueSubmit`/`vkWaitForFences`,
+//! `HEMI_VK_FAULT=CALL[:N]` (or [`set`] from a test) makes the `N`th (default:
+//! first) call named `CALL` fail with the error a real driver would return
+//! for it: `VK_ERROR_DEVICE_LOST` for `vkQueueSubmit`/`vkWaitForFences`,
 //! `VK_ERROR_OUT_OF_DEVICE_MEMORY` for `vkAllocateMemory`/`vkCreateBuffer`,
 //! `VK_ERROR_INITIALIZATION_FAILED` for anything else (shader modules,
-//! pipelines, instance, device). Without the variable [`check`] is one
-//! relaxed atomic load.
+//! pipelines, instance, device). Unarmed, [`check`] is one atomic load.
 
 use super::VkError;
 use ash::vk;
-use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::OnceLock;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Mutex, Once};
 
 struct Plan {
     call: String,
     nth: u64,
-    seen: AtomicU64,
+    seen: u64,
 }
 
-fn plan() -> Option<&'static Plan> {
-    static PLAN: OnceLock<Option<Plan>> = OnceLock::new();
-    PLAN.get_or_init(|| {
-        let spec = std::env::var("HEMI_VK_FAULT").ok()?;
-        let (call, nth) = match spec.split_once(':') {
-            Some((c, n)) => (c.to_string(), n.parse().unwrap_or(1)),
-            None => (spec, 1),
-        };
-        Some(Plan {
-            call,
-            nth: nth.max(1),
-            seen: AtomicU64::new(0),
-        })
-    })
-    .as_ref()
+static ARMED: AtomicBool = AtomicBool::new(false);
+static PLAN: Mutex<Option<Plan>> = Mutex::new(None);
+static FROM_ENV: Once = Once::new();
+
+fn parse(spec: &str) -> Plan {
+    let (call, nth) = match spec.split_once(':') {
+        Some((c, n)) => (c.to_string(), n.parse().unwrap_or(1)),
+        None => (spec.to_string(), 1),
+    };
+    Plan {
+        call,
+        nth: nth.max(1),
+        seen: 0,
+    }
+}
+
+/// Arms (`Some("CALL[:N]")`) or disarms (`None`) the fault, replacing `HEMI_VK_FAULT`.
+pub fn set(spec: Option<&str>) {
+    FROM_ENV.call_once(|| {});
+    let mut p = PLAN.lock().unwrap_or_else(|e| e.into_inner());
+    *p = spec.map(parse);
+    ARMED.store(p.is_some(), Ordering::SeqCst);
 }
 
 /// The result a driver would give for a failing `call`.
@@ -48,13 +54,24 @@ pub fn injected_result(call: &str) -> vk::Result {
 
 /// Call before the real `call`: `Err` when the plan says this one fails.
 pub fn check(call: &'static str) -> Result<(), VkError> {
-    let Some(p) = plan() else {
+    FROM_ENV.call_once(|| {
+        if let Ok(spec) = std::env::var("HEMI_VK_FAULT") {
+            *PLAN.lock().unwrap_or_else(|e| e.into_inner()) = Some(parse(&spec));
+            ARMED.store(true, Ordering::SeqCst);
+        }
+    });
+    if !ARMED.load(Ordering::Relaxed) {
+        return Ok(());
+    }
+    let mut guard = PLAN.lock().unwrap_or_else(|e| e.into_inner());
+    let Some(p) = guard.as_mut() else {
         return Ok(());
     };
     if p.call != call {
         return Ok(());
     }
-    if p.seen.fetch_add(1, Ordering::Relaxed) + 1 == p.nth {
+    p.seen += 1;
+    if p.seen == p.nth {
         return Err(VkError::call(call, injected_result(call)));
     }
     Ok(())

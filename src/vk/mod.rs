@@ -45,9 +45,9 @@ pub struct DeviceInfo {
 pub enum VkError {
     #[error("no Vulkan loader found ({0})")]
     NoLoader(String),
-    #[error("no Vulkan device found")]
+    #[error("no Vulkan device found (`hemi info` lists what the loader sees)")]
     NoDevice,
-    #[error("Vulkan call {call} failed: {result}{}", hint(*result))]
+    #[error("Vulkan call {call} failed: {result:?}{}", hint(*result))]
     Call {
         call: &'static str,
         result: vk::Result,
