@@ -254,7 +254,9 @@ pub struct GpuReport {
 
 /// Renders `ps` with `settings` on the backend it names. `Backend::Auto` uses
 /// a Vulkan device when one works and otherwise the CPU, with a warning
-/// saying why.
+/// saying why; a software Vulkan device (lavapipe) counts only when named
+/// with `--device`, because it runs on the same cores as the CPU backend and
+/// slower (BENCHMARKS.md).
 pub fn render(
     ps: &PreparedScene,
     settings: &RenderSettings,
@@ -277,6 +279,12 @@ pub fn render(
         Backend::Cpu => render_cpu(ps, settings, &params, &mut acc, progress)?,
         Backend::Vulkan => render_vulkan(ps, settings, &params, &mut acc, progress, &mut warnings)
             .map_err(|e| RenderError::Vulkan(e.to_string()))?,
+        Backend::Auto if settings.device.is_none() && only_cpu_vulkan_devices() => {
+            warnings.push(
+                "--backend auto: using the CPU: the only Vulkan devices are CPU implementations (lavapipe), slower than the native CPU path here (BENCHMARKS.md); --backend vulkan or --device uses them anyway".into(),
+            );
+            render_cpu(ps, settings, &params, &mut acc, progress)?
+        }
         Backend::Auto => {
             match render_vulkan(ps, settings, &params, &mut acc, progress, &mut warnings) {
                 Ok(run) => run,
@@ -331,6 +339,15 @@ pub fn render(
         warnings,
     };
     Ok((acc, report))
+}
+
+/// Whether every Vulkan device is a software one (and there is at least one).
+fn only_cpu_vulkan_devices() -> bool {
+    crate::vk::list_devices().is_ok_and(|d| {
+        !d.is_empty()
+            && d.iter()
+                .all(|d| d.device_type == ash::vk::PhysicalDeviceType::CPU)
+    })
 }
 
 fn render_cpu(

@@ -168,7 +168,11 @@ fn a_device_lost_midway_gives_a_clear_error_or_a_cpu_fallback() {
         "{stderr}"
     );
     assert!(!out.exists());
-    let r = hemi(&[&args[..], &["--backend", "auto"]].concat(), &fault);
+    // With --device, auto uses that device even where it is lavapipe.
+    let r = hemi(
+        &[&args[..], &["--backend", "auto", "--device", "0"]].concat(),
+        &fault,
+    );
     let stderr = String::from_utf8_lossy(&r.stderr);
     println!("auto: {stderr}");
     assert!(r.status.success(), "{stderr}");
