@@ -77,9 +77,9 @@ layout(push_constant, std430) uniform Params {
     uint light_count;
     uint cluster_count;
     uint vertex_colors;
+    uint row_offset;
+    uint band_rows;
     uint pad0;
-    uint pad1;
-    uint pad2;
 } params;
 
 layout(std430, set = 0, binding = B_ACCUM) buffer AccumBuf { vec4 accum[]; };

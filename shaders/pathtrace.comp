@@ -7,8 +7,9 @@
 layout(local_size_x = WORKGROUP_X, local_size_y = WORKGROUP_Y, local_size_z = 1) in;
 
 void main() {
-    uvec2 px = gl_GlobalInvocationID.xy;
-    if (px.x >= params.width || px.y >= params.height) {
+    // Global pixel (the random numbers depend on it), and its slot in this band.
+    uvec2 px = uvec2(gl_GlobalInvocationID.x, gl_GlobalInvocationID.y + params.row_offset);
+    if (px.x >= params.width || px.y >= params.height || gl_GlobalInvocationID.y >= params.band_rows) {
         return;
     }
     RayCounts counts = RayCounts(0u, 0u, 0u);
@@ -24,9 +25,9 @@ void main() {
         sum += l;
         sum_sq += l * l;
     }
-    uint pixel = px.y * params.width + px.x;
-    accum[2u * pixel] = vec4(sum, nonfinite);
-    accum[2u * pixel + 1u] = vec4(sum_sq, 0.0);
+    uint slot = gl_GlobalInvocationID.y * params.width + px.x;
+    accum[2u * slot] = vec4(sum, nonfinite);
+    accum[2u * slot + 1u] = vec4(sum_sq, 0.0);
     atomicAdd(ray_counts[0], counts.camera);
     atomicAdd(ray_counts[1], counts.bounce);
     atomicAdd(ray_counts[2], counts.shadow);

@@ -60,7 +60,10 @@ pub mod binding {
     pub const CLUSTER_PMF: u32 = 21;
     /// Conformance kernels only: what they write for the host to compare.
     pub const DEBUG: u32 = 22;
+    /// Storage buffers are bindings `0..COUNT`.
     pub const COUNT: u32 = 23;
+    /// Ray query variant only: the top-level acceleration structure.
+    pub const TLAS: u32 = 23;
 }
 
 /// `GpuParams::estimator`.
@@ -107,7 +110,11 @@ pub struct GpuParams {
     pub light_count: u32,
     pub cluster_count: u32,
     pub vertex_colors: u32,
-    pub _pad: [u32; 3],
+    /// The band of rows this dispatch covers: images whose per-pixel sums
+    /// exceed `maxStorageBufferRange` (128 MiB on lavapipe) go in bands.
+    pub row_offset: u32,
+    pub band_rows: u32,
+    pub _pad: u32,
 }
 
 #[repr(C)]
@@ -200,7 +207,9 @@ assert_layout!(
     light_pick = 100,
     light_count = 104,
     cluster_count = 108,
-    vertex_colors = 112
+    vertex_colors = 112,
+    row_offset = 116,
+    band_rows = 120
 );
 assert_layout!(
     GpuTexRef,
@@ -293,7 +302,9 @@ pub const LAYOUTS: &[Layout] = &[
         light_pick,
         light_count,
         cluster_count,
-        vertex_colors
+        vertex_colors,
+        row_offset,
+        band_rows
     ),
     layout!("TexRef", GpuTexRef, row0, row1, texture, texcoord),
     layout!(
@@ -357,6 +368,7 @@ pub fn glsl_defines() -> Vec<(String, String)> {
         ("B_CLUSTER_CDF", CLUSTER_CDF),
         ("B_CLUSTER_PMF", CLUSTER_PMF),
         ("B_DEBUG", DEBUG),
+        ("B_TLAS", TLAS),
         ("ESTIMATOR_NAIVE", ESTIMATOR_NAIVE),
         ("ESTIMATOR_NEE", ESTIMATOR_NEE),
         ("PICK_UNIFORM", PICK_UNIFORM),

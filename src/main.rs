@@ -4,7 +4,7 @@ use anyhow::{anyhow, bail, Result};
 use clap::{Parser, Subcommand};
 use hemi::cpu::kernel::Estimator;
 use hemi::lights::LightPick;
-use hemi::render::{Backend, Progress, RenderSettings};
+use hemi::render::{Accel, Backend, Progress, RenderSettings};
 use hemi::scene::{self, LoadOptions};
 use std::io::IsTerminal;
 use std::path::PathBuf;
@@ -71,6 +71,9 @@ struct RenderArgs {
     /// Vulkan device by index or (part of its) name, as `hemi info` lists them.
     #[arg(long)]
     device: Option<String>,
+    /// Vulkan traversal: the software BVH, ray query, or ray query where supported.
+    #[arg(long, value_enum, default_value_t = Accel::Auto)]
+    accel: Accel,
     /// Worker threads for the CPU backend (default: all cores).
     #[arg(long)]
     threads: Option<usize>,
@@ -151,6 +154,7 @@ fn cmd_render(a: RenderArgs) -> Result<()> {
         backend: a.backend,
         threads: a.threads,
         device: a.device.clone(),
+        accel: a.accel,
     };
     settings.validate()?;
     let t0 = Instant::now();
@@ -223,15 +227,22 @@ fn cmd_info(json: bool) -> Result<()> {
             }
             for d in devs {
                 println!(
-                    "[{}] {} ({}, Vulkan {}, driver {})\n    ray query: {}, acceleration structures: {}",
+                    "[{}] {} ({}, Vulkan {}, driver {})\n    ray query: {}, acceleration structures: {}, largest storage buffer: {} MiB",
                     d.index,
                     d.name,
                     d.kind,
                     d.api_version,
                     d.driver,
                     if d.ray_query { "yes" } else { "no" },
-                    if d.acceleration_structure { "yes" } else { "no" }
+                    if d.acceleration_structure { "yes" } else { "no" },
+                    d.max_storage_buffer_range >> 20
                 );
+                if let Some(l) = &d.acceleration_structure_limits {
+                    println!(
+                        "    acceleration structure limits: {} primitives, {} geometries, {} instances per structure; scratch alignment {} bytes",
+                        l.max_primitive_count, l.max_geometry_count, l.max_instance_count, l.min_scratch_offset_alignment
+                    );
+                }
             }
             Ok(())
         }

@@ -65,6 +65,18 @@ pub enum Backend {
     Auto,
 }
 
+/// How the Vulkan backend traverses the scene.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Accel {
+    /// The CPU-built binned-SAH BVH in storage buffers.
+    Bvh,
+    /// `VK_KHR_ray_query` over acceleration structures built on the device.
+    Rayquery,
+    /// Ray query where the device has it, else the BVH.
+    Auto,
+}
+
 #[derive(Clone, Debug)]
 pub struct RenderSettings {
     pub width: u32,
@@ -83,6 +95,8 @@ pub struct RenderSettings {
     pub threads: Option<usize>,
     /// Vulkan device by index or name; `None` picks the best.
     pub device: Option<String>,
+    /// Vulkan traversal.
+    pub accel: Accel,
 }
 
 impl Default for RenderSettings {
@@ -100,6 +114,7 @@ impl Default for RenderSettings {
             backend: Backend::Cpu,
             threads: None,
             device: None,
+            accel: Accel::Auto,
         }
     }
 }
@@ -247,6 +262,9 @@ struct BackendRun {
 /// Vulkan specifics of a `--json` report.
 #[derive(Clone, Debug, Serialize)]
 pub struct GpuReport {
+    /// `bvh` or `rayquery`: the traversal that ran.
+    pub accel: Accel,
+    pub acceleration_structures: Option<crate::vk::renderer::AccelReport>,
     pub seconds: crate::vk::renderer::GpuSeconds,
     pub dispatches: u32,
     pub float64: bool,
@@ -391,9 +409,18 @@ fn render_vulkan(
 ) -> Result<BackendRun, crate::vk::VkError> {
     use crate::vk::{Context, ContextOptions, VulkanRenderer};
     let t = Instant::now();
-    let ctx = Context::new(&ContextOptions::from_env(settings.device.clone()))?;
+    let ctx = Context::new(&ContextOptions {
+        ray_query: settings.accel != Accel::Bvh,
+        ..ContextOptions::from_env(settings.device.clone())
+    })?;
     let context_seconds = t.elapsed().as_secs_f64();
-    let mut r = VulkanRenderer::new(&ctx, ps)?;
+    let ray_query = match settings.accel {
+        Accel::Bvh => false,
+        Accel::Rayquery => true,
+        Accel::Auto => ctx.accel.is_some(),
+    };
+    let mut r = VulkanRenderer::new(&ctx, ps, ray_query)?;
+    let accel_report = r.accel_report();
     r.times.context = context_seconds;
     let (stats, reason) = r.render(ps, params, acc, settings.spp, settings.time_limit, progress)?;
     let (device, driver, float64, times) = (
@@ -422,6 +449,12 @@ fn render_vulkan(
         seconds: stats.seconds,
         reason,
         gpu: Some(GpuReport {
+            accel: if ray_query {
+                Accel::Rayquery
+            } else {
+                Accel::Bvh
+            },
+            acceleration_structures: accel_report,
             seconds: times,
             dispatches: stats.dispatches,
             float64,

@@ -31,19 +31,27 @@ use std::sync::Arc;
 
 const SAMPLES: &str = "../shared/assets/gltf-samples";
 
-/// A validated context, or `None` (with the reason printed) where there is no device.
-fn context(test: &str) -> Option<Arc<Context>> {
+/// A validated context, or `None` (with the reason printed) where there is no
+/// device, or no ray query when `ray_query` asks for it.
+fn context(test: &str, ray_query: bool) -> Option<Arc<Context>> {
+    let skip = |msg: String| {
+        if std::env::var_os("CI").is_some() {
+            panic!("{msg} (CI must have lavapipe with ray query)");
+        }
+        eprintln!("{msg}");
+    };
     match Context::new(&ContextOptions {
         device: None,
         validation: true,
+        ray_query,
     }) {
+        Ok(c) if ray_query && c.accel.is_none() => {
+            skip(format!("{test}: SKIPPED, {} has no ray query", c.info.name));
+            None
+        }
         Ok(c) => Some(c),
         Err(e) => {
-            let msg = format!("{test}: SKIPPED, no usable Vulkan device: {e}");
-            if std::env::var_os("CI").is_some() {
-                panic!("{msg} (CI must have lavapipe)");
-            }
-            eprintln!("{msg}");
+            skip(format!("{test}: SKIPPED, no usable Vulkan device: {e}"));
             None
         }
     }
@@ -52,7 +60,11 @@ fn context(test: &str) -> Option<Arc<Context>> {
 /// Runs `f` with a validated context and asserts the layer stayed silent,
 /// including at device destruction (where it reports leaked objects).
 fn with_device(test: &str, f: impl FnOnce(&Arc<Context>)) {
-    let Some(ctx) = context(test) else {
+    with_device_rq(test, false, f)
+}
+
+fn with_device_rq(test: &str, ray_query: bool, f: impl FnOnce(&Arc<Context>)) {
+    let Some(ctx) = context(test, ray_query) else {
         return;
     };
     let log: Arc<ValidationLog> = ctx.validation_log();
@@ -81,7 +93,16 @@ fn kernel_params(ps: &PreparedScene, s: &RenderSettings) -> KernelParams {
 }
 
 fn gpu_render(ctx: &Arc<Context>, ps: &PreparedScene, s: &RenderSettings) -> Accumulator {
-    let mut r = VulkanRenderer::new(ctx, ps).expect("upload");
+    gpu_render_with(ctx, ps, s, false)
+}
+
+fn gpu_render_with(
+    ctx: &Arc<Context>,
+    ps: &PreparedScene,
+    s: &RenderSettings,
+    ray_query: bool,
+) -> Accumulator {
+    let mut r = VulkanRenderer::new(ctx, ps, ray_query).expect("upload");
     let mut acc = Accumulator::new(s.width, s.height);
     let (stats, _) = r
         .render(
@@ -105,12 +126,15 @@ fn load(path: &str) -> PreparedScene {
 fn every_shader_variant_compiles() {
     for entry_file in [Variant::PATHTRACE, Variant::CONFORMANCE] {
         for float64 in [false, true] {
-            let v = Variant {
-                entry_file,
-                float64,
-            };
-            let words = compile(&v).unwrap_or_else(|e| panic!("{v:?}: {e}"));
-            assert_eq!(words[0], 0x0723_0203, "{v:?}: not SPIR-V");
+            for ray_query in [false, true] {
+                let v = Variant {
+                    entry_file,
+                    float64,
+                    ray_query,
+                };
+                let words = compile(&v).unwrap_or_else(|e| panic!("{v:?}: {e}"));
+                assert_eq!(words[0], 0x0723_0203, "{v:?}: not SPIR-V");
+            }
         }
     }
 }
@@ -179,6 +203,7 @@ fn gpu_struct_layouts_match_the_compiled_spirv() {
     let words = compile_unoptimized(&Variant {
         entry_file: Variant::PATHTRACE,
         float64: false,
+        ray_query: false,
     })
     .expect("compile");
     let (layouts, strides) = spirv_layouts(&words);
@@ -229,14 +254,24 @@ fn gpu_struct_layouts_match_the_compiled_spirv() {
 
 /// Random numbers, first hits: the conformance kernel against the CPU on `ps`.
 fn check_conformance(ctx: &Arc<Context>, name: &str, ps: &PreparedScene, s: &RenderSettings) {
-    let mut r = VulkanRenderer::new(ctx, ps).expect("upload");
+    check_conformance_with(ctx, name, ps, s, false)
+}
+
+fn check_conformance_with(
+    ctx: &Arc<Context>,
+    name: &str,
+    ps: &PreparedScene,
+    s: &RenderSettings,
+    ray_query: bool,
+) {
+    let mut r = VulkanRenderer::new(ctx, ps, ray_query).expect("upload");
     let kp = kernel_params(ps, s);
     let params = r.gpu_params(ps, &kp);
     let sample = 3;
     let out = r
         .conformance(&params, sample)
         .expect("conformance dispatch");
-    let (mut rand_mismatch, mut tri_mismatch, mut t_mismatch, mut rays) = (0, 0, 0, 0);
+    let (mut rand_mismatch, mut tri_mismatch, mut t_mismatch, mut rays, mut ties) = (0, 0, 0, 0, 0);
     for y in 0..s.height {
         for x in 0..s.width {
             let pixel = y * s.width + x;
@@ -253,19 +288,34 @@ fn check_conformance(ctx: &Arc<Context>, name: &str, ps: &PreparedScene, s: &Ren
             let h = &out[o + CONFORMANCE_RANDOMS as usize..];
             let gpu_tri = if h[0] < 0.0 { None } else { Some(h[0] as u32) };
             rays += 1;
-            if gpu_tri != cpu.map(|c| c.tri) {
-                tri_mismatch += 1;
-            } else if let Some(c) = cpu {
-                // Same triangle: t agrees to a few ulps of single precision.
-                if (h[1] - c.t).abs() > 1e-5 * c.t.max(1.0) {
-                    t_mismatch += 1;
+            // t to 1e-5 relative (≈ 80 ulps), and the hit point the
+            // barycentrics give to 1e-5 of the distance travelled: the same
+            // point computed another way. (Barycentrics themselves are no
+            // measure: on a millimetre triangle seen from a metre, rounding
+            // in the edge functions moves them by 1e-3.)
+            let same_t = |c: &hemi::bvh::traverse::Hit| (h[1] - c.t).abs() <= 1e-5 * c.t.max(1.0);
+            let point = |tri: u32, b1: f32, b2: f32| {
+                let [p0, p1, p2] = ps.scene.triangle(tri as usize);
+                p0 * (1.0 - b1 - b2) + p1 * b1 + p2 * b2
+            };
+            match cpu {
+                Some(c) if gpu_tri == Some(c.tri) => {
+                    let d = (point(c.tri, h[2], h[3]) - point(c.tri, c.b1, c.b2)).length();
+                    if !same_t(&c) || d > 1e-5 * (c.t + ray.origin.length()) {
+                        t_mismatch += 1;
+                    }
                 }
+                // Another triangle at the same distance: a ray through a shared
+                // edge or vertex, where either answer is right.
+                Some(c) if gpu_tri.is_some() && same_t(&c) => ties += 1,
+                _ if gpu_tri == cpu.map(|c| c.tri) => {}
+                _ => tri_mismatch += 1,
             }
         }
     }
     let frac = tri_mismatch as f64 / rays as f64;
     println!(
-        "{name}: {rays} camera rays, {tri_mismatch} different first hits ({:.4} %), {t_mismatch} t beyond 1e-5, {rand_mismatch} random numbers differ",
+        "{name}: {rays} camera rays, {tri_mismatch} different first hits ({:.4} %), {ties} ties on shared edges, {t_mismatch} t or barycentrics beyond tolerance, {rand_mismatch} random numbers differ",
         100.0 * frac
     );
     assert_eq!(
@@ -276,7 +326,18 @@ fn check_conformance(ctx: &Arc<Context>, name: &str, ps: &PreparedScene, s: &Ren
         frac <= 0.001,
         "{name}: {tri_mismatch}/{rays} first hits differ"
     );
-    assert_eq!(t_mismatch, 0, "{name}: hit distances differ");
+    assert_eq!(
+        t_mismatch, 0,
+        "{name}: hit distances or barycentrics differ"
+    );
+    if !ray_query {
+        // The same traversal code on the same nodes: ties cannot arise.
+        assert_eq!(ties, 0, "{name}: the software BVH disagrees on edges");
+    }
+    assert!(
+        (ties as f64) < 0.01 * rays as f64,
+        "{name}: {ties} ties is implausibly many"
+    );
 }
 
 fn settings(width: u32, height: u32, spp: u32, seed: u32) -> RenderSettings {
@@ -325,7 +386,7 @@ fn per_sample_radiance_matches_the_cpu() {
                 },
             ),
         ] {
-            let mut r = VulkanRenderer::new(ctx, &ps).expect("upload");
+            let mut r = VulkanRenderer::new(ctx, &ps, false).expect("upload");
             let kp = kernel_params(&ps, &s);
             let params = r.gpu_params(&ps, &kp);
             let (mut total, mut close) = (0u64, 0u64);
@@ -440,6 +501,85 @@ fn gpu_images_agree_with_cpu_images() {
         assert!(
             ((mean - 5.0) / se).abs() < 4.0,
             "furnace mean {mean} ± {se}, expected 5"
+        );
+    });
+}
+
+#[test]
+fn ray_query_hits_match_the_software_bvh() {
+    with_device_rq("ray query conformance", true, |ctx| {
+        let cornell = prepared(builtin::cornell_box());
+        check_conformance_with(
+            ctx,
+            "cornell (ray query)",
+            &cornell,
+            &settings(128, 128, 1, 7),
+            true,
+        );
+        let suzanne = load("Suzanne/glTF/Suzanne.gltf");
+        check_conformance_with(
+            ctx,
+            "Suzanne (ray query)",
+            &suzanne,
+            &settings(96, 96, 1, 7),
+            true,
+        );
+    });
+}
+
+#[test]
+fn ray_query_images_agree_with_cpu_images() {
+    with_device_rq("ray query images", true, |ctx| {
+        let cases: Vec<(&str, PreparedScene, RenderSettings)> = vec![
+            (
+                "cornell",
+                prepared(builtin::cornell_box()),
+                settings(48, 48, 256, 1),
+            ),
+            (
+                "EmissiveStrengthTest",
+                load("EmissiveStrengthTest/glTF-Binary/EmissiveStrengthTest.glb"),
+                settings(48, 32, 128, 1),
+            ),
+            (
+                "Suzanne",
+                load("Suzanne/glTF/Suzanne.gltf"),
+                RenderSettings {
+                    sky: Some([1.0; 3]),
+                    ..settings(40, 40, 64, 1)
+                },
+            ),
+        ];
+        for (name, ps, s) in cases {
+            let gpu = gpu_render_with(ctx, &ps, &s, true);
+            let cpu_settings = RenderSettings {
+                spp: 4 * s.spp,
+                seed: 1000 + s.seed,
+                ..s.clone()
+            };
+            let cpu = common::render_acc(&ps, &cpu_settings);
+            assert_images_agree(&format!("{name} (ray query)"), &gpu, &cpu);
+        }
+    });
+}
+
+#[test]
+fn images_taller_than_one_buffer_render_in_bands_with_the_same_result() {
+    with_device("bands", |ctx| {
+        let ps = prepared(builtin::cornell_box());
+        let s = settings(40, 30, 3, 4);
+        let kp = kernel_params(&ps, &s);
+        let mut r = VulkanRenderer::new(ctx, &ps, false).expect("upload");
+        let params = r.gpu_params(&ps, &kp);
+        let whole = r.batch(&params, 0, 3).expect("one band");
+        // 7 rows of 40 pixels × 32 bytes per band: 5 bands, the last one short.
+        r.band_bytes = Some(7 * 40 * 32);
+        let banded = r.batch(&params, 0, 3).expect("bands");
+        assert_eq!(whole.rays, banded.rays);
+        assert!(whole.sums == banded.sums, "banded sums differ");
+        println!(
+            "bands: 30 rows in bands of 7 give the same {} pixel sums",
+            banded.sums.len()
         );
     });
 }

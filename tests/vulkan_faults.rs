@@ -34,10 +34,11 @@ fn try_render(ps: &PreparedScene) -> Result<(), hemi::vk::VkError> {
     let ctx = Context::new(&ContextOptions {
         device: None,
         validation: true,
+        ..Default::default()
     })?;
     let log = ctx.validation_log();
     let result = (|| {
-        let mut r = VulkanRenderer::new(&ctx, ps)?;
+        let mut r = VulkanRenderer::new(&ctx, ps, false)?;
         let kp = KernelParams {
             width: 16,
             height: 16,

@@ -83,7 +83,18 @@ impl Buffer {
 
     /// A read-only storage buffer holding `bytes`.
     pub fn storage(ctx: &Arc<Context>, bytes: &[u8], name: &str) -> Result<Buffer, VkError> {
-        let usage = vk::BufferUsageFlags::STORAGE_BUFFER | vk::BufferUsageFlags::TRANSFER_DST;
+        Buffer::storage_with(ctx, bytes, name, vk::BufferUsageFlags::empty())
+    }
+
+    /// [`Buffer::storage`] with `extra` usage (acceleration-structure build input).
+    pub fn storage_with(
+        ctx: &Arc<Context>,
+        bytes: &[u8],
+        name: &str,
+        extra: vk::BufferUsageFlags,
+    ) -> Result<Buffer, VkError> {
+        let usage =
+            vk::BufferUsageFlags::STORAGE_BUFFER | vk::BufferUsageFlags::TRANSFER_DST | extra;
         let mut b = Buffer::new(
             ctx,
             bytes.len() as u64,
@@ -112,6 +123,13 @@ impl Buffer {
         })?;
         b.size = bytes.len().max(16) as u64;
         Ok(b)
+    }
+
+    /// The buffer's device address (it must have `SHADER_DEVICE_ADDRESS` usage).
+    pub fn device_address(&self) -> vk::DeviceAddress {
+        let info = vk::BufferDeviceAddressInfo::default().buffer(self.raw);
+        // SAFETY: the buffer is live and was created with device-address usage.
+        unsafe { self.ctx.device.get_buffer_device_address(&info) }
     }
 
     /// Host-visible memory the shaders write and the host reads.

@@ -47,6 +47,9 @@ pub struct ContextOptions {
     pub device: Option<String>,
     /// Enable `VK_LAYER_KHRONOS_validation` (an error if it is not installed).
     pub validation: bool,
+    /// Enable ray query and acceleration structures where the device has them
+    /// (the features must be on before any structure is built).
+    pub ray_query: bool,
 }
 
 impl ContextOptions {
@@ -55,6 +58,7 @@ impl ContextOptions {
         ContextOptions {
             device,
             validation: std::env::var("HEMI_VALIDATION").is_ok_and(|v| v != "0" && !v.is_empty()),
+            ray_query: false,
         }
     }
 }
@@ -79,18 +83,28 @@ unsafe extern "system" fn debug_callback(
     vk::FALSE
 }
 
+/// What the ray query path needs from the device.
+pub struct AccelSupport {
+    pub loader: ash::khr::acceleration_structure::Device,
+    pub min_scratch_alignment: u32,
+    pub max_primitive_count: u64,
+    pub max_instance_count: u64,
+    pub max_geometry_count: u64,
+}
+
 pub struct Context {
     pub(crate) allocator: ManuallyDrop<Mutex<Allocator>>,
     pub(crate) command_pool: vk::CommandPool,
     pub(crate) queue: vk::Queue,
     pub(crate) device: ash::Device,
-    /// Kept for the ray query path, which queries its acceleration-structure properties.
     #[allow(dead_code)]
     pub(crate) physical_device: vk::PhysicalDevice,
     pub info: DeviceInfo,
     pub limits: vk::PhysicalDeviceLimits,
     /// `shaderFloat64` is enabled (the triangle test's exact-zero fallback uses it).
     pub float64: bool,
+    /// Ray query and acceleration structures, when asked for and supported.
+    pub accel: Option<AccelSupport>,
     messenger: Option<(ash::ext::debug_utils::Instance, vk::DebugUtilsMessengerEXT)>,
     pub(crate) instance: ash::Instance,
     _entry: ash::Entry,
@@ -199,14 +213,45 @@ impl Context {
             )));
         }
         let float64 = features.shader_float64 == vk::TRUE;
-        let enabled = vk::PhysicalDeviceFeatures::default().shader_float64(float64);
+        let ray_query = opts.ray_query && chosen.ray_query && chosen.acceleration_structure && {
+            let mut bda = vk::PhysicalDeviceVulkan12Features::default();
+            let mut asf = vk::PhysicalDeviceAccelerationStructureFeaturesKHR::default();
+            let mut rqf = vk::PhysicalDeviceRayQueryFeaturesKHR::default();
+            let mut f2 = vk::PhysicalDeviceFeatures2::default()
+                .push_next(&mut bda)
+                .push_next(&mut asf)
+                .push_next(&mut rqf);
+            // SAFETY: `physical` belongs to this instance; the chain lives on the stack.
+            unsafe { instance.get_physical_device_features2(physical, &mut f2) };
+            bda.buffer_device_address == vk::TRUE
+                && asf.acceleration_structure == vk::TRUE
+                && rqf.ray_query == vk::TRUE
+        };
+        let mut v12 =
+            vk::PhysicalDeviceVulkan12Features::default().buffer_device_address(ray_query);
+        let mut asf = vk::PhysicalDeviceAccelerationStructureFeaturesKHR::default()
+            .acceleration_structure(true);
+        let mut rqf = vk::PhysicalDeviceRayQueryFeaturesKHR::default().ray_query(true);
+        let mut enabled = vk::PhysicalDeviceFeatures2::default()
+            .features(vk::PhysicalDeviceFeatures::default().shader_float64(float64))
+            .push_next(&mut v12);
+        let mut device_extensions = Vec::new();
+        if ray_query {
+            enabled = enabled.push_next(&mut asf).push_next(&mut rqf);
+            device_extensions = vec![
+                ash::khr::acceleration_structure::NAME.as_ptr(),
+                ash::khr::ray_query::NAME.as_ptr(),
+                ash::khr::deferred_host_operations::NAME.as_ptr(),
+            ];
+        }
         let priorities = [1.0f32];
         let queue_info = [vk::DeviceQueueCreateInfo::default()
             .queue_family_index(family)
             .queue_priorities(&priorities)];
         let device_info = vk::DeviceCreateInfo::default()
             .queue_create_infos(&queue_info)
-            .enabled_features(&enabled);
+            .enabled_extension_names(&device_extensions)
+            .push_next(&mut enabled);
         fault::check("vkCreateDevice")?;
         // SAFETY: `device_info` points to live arrays; `physical` belongs to this instance.
         let device = unsafe { instance.create_device(physical, &device_info, None) }
@@ -230,7 +275,7 @@ impl Context {
             device: device.clone(),
             physical_device: physical,
             debug_settings: Default::default(),
-            buffer_device_address: false,
+            buffer_device_address: ray_query,
             allocation_sizes: Default::default(),
         });
         let allocator = match allocator {
@@ -243,6 +288,19 @@ impl Context {
                 return Err(VkError::Other(format!("gpu-allocator: {e}")));
             }
         };
+        let accel = ray_query.then(|| {
+            let mut asp = vk::PhysicalDeviceAccelerationStructurePropertiesKHR::default();
+            let mut p2 = vk::PhysicalDeviceProperties2::default().push_next(&mut asp);
+            // SAFETY: `physical` belongs to this instance; the chain lives on the stack.
+            unsafe { instance.get_physical_device_properties2(physical, &mut p2) };
+            AccelSupport {
+                loader: ash::khr::acceleration_structure::Device::new(instance, &device),
+                min_scratch_alignment: asp.min_acceleration_structure_scratch_offset_alignment,
+                max_primitive_count: asp.max_primitive_count,
+                max_instance_count: asp.max_instance_count,
+                max_geometry_count: asp.max_geometry_count,
+            }
+        });
         let (entry, instance, messenger) = partial.take();
         Ok(Arc::new(Context {
             allocator: ManuallyDrop::new(Mutex::new(allocator)),
@@ -253,6 +311,7 @@ impl Context {
             info: chosen,
             limits: props.limits,
             float64,
+            accel,
             messenger,
             instance,
             _entry: entry,

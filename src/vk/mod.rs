@@ -7,12 +7,14 @@
 //! * [`shaders`]: the GLSL sources in `shaders/`, compiled by shaderc with the
 //!   ABI macros of [`crate::gpu_abi`].
 //! * [`pipeline`]: compute pipeline, descriptor set, push constants.
+//! * [`accel`]: hardware acceleration structures for the ray query path.
 //! * [`renderer`]: the scene on the device and the progressive dispatch loop.
 //! * [`fault`]: fault injection for the error-path tests.
 //!
 //! `hemi info` uses [`list_devices`].
 #![allow(unsafe_code)]
 
+pub mod accel;
 pub mod buffer;
 pub mod context;
 pub mod fault;
@@ -37,8 +39,21 @@ pub struct DeviceInfo {
     pub driver: String,
     pub ray_query: bool,
     pub acceleration_structure: bool,
+    /// The acceleration-structure limits that matter, where supported.
+    pub acceleration_structure_limits: Option<AccelLimits>,
+    /// Largest storage buffer: bounds the scene arrays and the image's sums.
+    pub max_storage_buffer_range: u32,
     #[serde(skip)]
     pub device_type: vk::PhysicalDeviceType,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct AccelLimits {
+    pub max_geometry_count: u64,
+    pub max_instance_count: u64,
+    pub max_primitive_count: u64,
+    pub max_descriptor_set_acceleration_structures: u32,
+    pub min_scratch_offset_alignment: u32,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -119,6 +134,22 @@ pub(crate) fn describe_devices(instance: &ash::Instance) -> Result<Vec<DeviceInf
         let exts = unsafe { instance.enumerate_device_extension_properties(pd) }
             .map_err(|r| VkError::call("vkEnumerateDeviceExtensionProperties", r))?;
         let has = |name: &CStr| exts.iter().any(|e| e.extension_name_as_c_str() == Ok(name));
+        let acceleration_structure_limits =
+            has(ash::khr::acceleration_structure::NAME).then(|| {
+                let mut a = vk::PhysicalDeviceAccelerationStructurePropertiesKHR::default();
+                let mut p2 = vk::PhysicalDeviceProperties2::default().push_next(&mut a);
+                // SAFETY: `pd` comes from this instance and has the extension; the chain is on the stack.
+                unsafe { instance.get_physical_device_properties2(pd, &mut p2) };
+                AccelLimits {
+                    max_geometry_count: a.max_geometry_count,
+                    max_instance_count: a.max_instance_count,
+                    max_primitive_count: a.max_primitive_count,
+                    max_descriptor_set_acceleration_structures: a
+                        .max_descriptor_set_acceleration_structures,
+                    min_scratch_offset_alignment: a
+                        .min_acceleration_structure_scratch_offset_alignment,
+                }
+            });
         let cstr = |s: Result<&CStr, _>| {
             s.map(|c: &CStr| c.to_string_lossy().into_owned())
                 .unwrap_or_default()
@@ -135,6 +166,8 @@ pub(crate) fn describe_devices(instance: &ash::Instance) -> Result<Vec<DeviceInf
             ),
             ray_query: has(ash::khr::ray_query::NAME),
             acceleration_structure: has(ash::khr::acceleration_structure::NAME),
+            acceleration_structure_limits,
+            max_storage_buffer_range: props.limits.max_storage_buffer_range,
             device_type: props.device_type,
         });
     }

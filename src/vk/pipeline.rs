@@ -18,17 +18,29 @@ pub struct ComputePipeline {
 }
 
 impl ComputePipeline {
-    pub fn new(ctx: &Arc<Context>, spirv: &[u32]) -> Result<ComputePipeline, VkError> {
+    /// `ray_query` adds the acceleration-structure binding [`binding::TLAS`].
+    pub fn new(
+        ctx: &Arc<Context>,
+        spirv: &[u32],
+        ray_query: bool,
+    ) -> Result<ComputePipeline, VkError> {
         let device = &ctx.device;
-        let bindings: Vec<_> = (0..binding::COUNT)
-            .map(|b| {
-                vk::DescriptorSetLayoutBinding::default()
-                    .binding(b)
-                    .descriptor_type(vk::DescriptorType::STORAGE_BUFFER)
-                    .descriptor_count(1)
-                    .stage_flags(vk::ShaderStageFlags::COMPUTE)
-            })
+        let one = |b: u32, ty: vk::DescriptorType| {
+            vk::DescriptorSetLayoutBinding::default()
+                .binding(b)
+                .descriptor_type(ty)
+                .descriptor_count(1)
+                .stage_flags(vk::ShaderStageFlags::COMPUTE)
+        };
+        let mut bindings: Vec<_> = (0..binding::COUNT)
+            .map(|b| one(b, vk::DescriptorType::STORAGE_BUFFER))
             .collect();
+        if ray_query {
+            bindings.push(one(
+                binding::TLAS,
+                vk::DescriptorType::ACCELERATION_STRUCTURE_KHR,
+            ));
+        }
         // Each object is owned by `p` as soon as it exists, so an early return
         // destroys exactly what was made.
         let mut p = ComputePipeline {
@@ -73,9 +85,16 @@ impl ComputePipeline {
         // SAFETY: a pipeline does not need its module once created (or failed).
         unsafe { device.destroy_shader_module(module, None) };
         p.pipeline = created?[0];
-        let sizes = [vk::DescriptorPoolSize::default()
+        let mut sizes = vec![vk::DescriptorPoolSize::default()
             .ty(vk::DescriptorType::STORAGE_BUFFER)
             .descriptor_count(binding::COUNT)];
+        if ray_query {
+            sizes.push(
+                vk::DescriptorPoolSize::default()
+                    .ty(vk::DescriptorType::ACCELERATION_STRUCTURE_KHR)
+                    .descriptor_count(1),
+            );
+        }
         let info = vk::DescriptorPoolCreateInfo::default()
             .max_sets(1)
             .pool_sizes(&sizes);
@@ -91,8 +110,8 @@ impl ComputePipeline {
         Ok(p)
     }
 
-    /// Points binding `i` at `buffers[i]`.
-    pub fn bind(&self, buffers: &[&Buffer]) {
+    /// Points binding `i` at `buffers[i]`, and [`binding::TLAS`] at `tlas`.
+    pub fn bind(&self, buffers: &[&Buffer], tlas: Option<vk::AccelerationStructureKHR>) {
         assert_eq!(
             buffers.len(),
             binding::COUNT as usize,
@@ -120,6 +139,19 @@ impl ComputePipeline {
             .collect();
         // SAFETY: the set is not in use by a pending command buffer; the buffers are live.
         unsafe { self.ctx.device.update_descriptor_sets(&writes, &[]) };
+        if let Some(t) = tlas {
+            let structures = [t];
+            let mut as_write = vk::WriteDescriptorSetAccelerationStructureKHR::default()
+                .acceleration_structures(&structures);
+            let mut write = vk::WriteDescriptorSet::default()
+                .dst_set(self.set)
+                .dst_binding(binding::TLAS)
+                .descriptor_type(vk::DescriptorType::ACCELERATION_STRUCTURE_KHR)
+                .push_next(&mut as_write);
+            write.descriptor_count = 1;
+            // SAFETY: as above; the structure is live and built.
+            unsafe { self.ctx.device.update_descriptor_sets(&[write], &[]) };
+        }
     }
 
     /// Records binding the pipeline and its set, the push constants, and one dispatch.

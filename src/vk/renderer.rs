@@ -36,6 +36,8 @@ pub const MAX_BATCH: u32 = 256;
 pub struct GpuSeconds {
     pub context: f64,
     pub upload: f64,
+    /// Software BVH: uploading the CPU-built nodes. Ray query: building the
+    /// acceleration structures on the device (and compacting them).
     pub bvh_upload: f64,
     pub shader_compile: f64,
     pub pipeline: f64,
@@ -62,8 +64,19 @@ struct SceneBuffers {
     by_binding: Vec<Option<Buffer>>,
 }
 
+/// Acceleration-structure figures of the ray query path, for `--json`.
+#[derive(Clone, Debug, Default, serde::Serialize)]
+pub struct AccelReport {
+    pub build_seconds: f64,
+    pub blas_bytes: u64,
+    pub blas_bytes_before_compaction: u64,
+    pub tlas_bytes: u64,
+}
+
 pub struct VulkanRenderer {
     pipeline: ComputePipeline,
+    /// Ray query only; `None` means the software BVH.
+    accel: Option<super::accel::SceneAccel>,
     conformance: Option<ComputePipeline>,
     scene: SceneBuffers,
     ray_counts: Buffer,
@@ -75,6 +88,9 @@ pub struct VulkanRenderer {
     cluster_count: u32,
     vertex_colors: bool,
     pub times: GpuSeconds,
+    /// Caps the per-band sums below the device limit (tests use it to
+    /// exercise banding on small images).
+    pub band_bytes: Option<u64>,
     ctx: Arc<Context>,
 }
 
@@ -205,7 +221,19 @@ fn bvh_tris(bvh: &Bvh) -> Vec<[f32; 9]> {
 }
 
 impl VulkanRenderer {
-    pub fn new(ctx: &Arc<Context>, ps: &PreparedScene) -> Result<VulkanRenderer, VkError> {
+    /// Uploads `ps`; `ray_query` traverses hardware acceleration structures
+    /// (built here) instead of the software BVH (then not uploaded).
+    pub fn new(
+        ctx: &Arc<Context>,
+        ps: &PreparedScene,
+        ray_query: bool,
+    ) -> Result<VulkanRenderer, VkError> {
+        if ray_query && ctx.accel.is_none() {
+            return Err(VkError::Other(format!(
+                "{} does not support VK_KHR_ray_query (see `hemi info`); use --accel bvh",
+                ctx.info.name
+            )));
+        }
         let scene = &ps.scene;
         if scene.triangle_count() == 0 || ps.bvh.nodes.is_empty() {
             return Err(VkError::Other("the scene has no triangles to trace".into()));
@@ -231,13 +259,31 @@ impl VulkanRenderer {
         let empty: &[u8] = &[];
         let mut by_binding: Vec<Option<Buffer>> = (0..binding::COUNT).map(|_| None).collect();
         let mut put = |b: u32, buf: Option<Buffer>| by_binding[b as usize] = buf;
+        let geometry_usage = if ray_query {
+            vk::BufferUsageFlags::ACCELERATION_STRUCTURE_BUILD_INPUT_READ_ONLY_KHR
+                | vk::BufferUsageFlags::SHADER_DEVICE_ADDRESS
+        } else {
+            vk::BufferUsageFlags::empty()
+        };
+        let positions = bytemuck::cast_slice(&scene.positions);
+        let indices = bytemuck::cast_slice(&scene.indices);
         put(
             binding::POSITIONS,
-            storage(bytemuck::cast_slice(&scene.positions), "positions")?,
+            Some(Buffer::storage_with(
+                ctx,
+                positions,
+                "positions",
+                geometry_usage,
+            )?),
         );
         put(
             binding::INDICES,
-            storage(bytemuck::cast_slice(&scene.indices), "indices")?,
+            Some(Buffer::storage_with(
+                ctx,
+                indices,
+                "indices",
+                geometry_usage,
+            )?),
         );
         // Texture coordinates and colours only where a scene uses them.
         fn used(set: &[[f32; 2]], used: bool) -> &[u8] {
@@ -308,25 +354,59 @@ impl VulkanRenderer {
         );
         times.upload = t.elapsed().as_secs_f64();
         let t = Instant::now();
-        put(
-            binding::NODES,
-            storage(bytemuck::cast_slice(&ps.bvh.nodes), "bvh_nodes")?,
-        );
-        put(
-            binding::BVH_TRIS,
-            storage(bytemuck::cast_slice(&bvh_tris(&ps.bvh)), "bvh_tris")?,
-        );
-        put(
-            binding::TRI_ORDER,
-            storage(bytemuck::cast_slice(&ps.bvh.tri_order), "tri_order")?,
-        );
+        if ray_query {
+            for b in [binding::NODES, binding::BVH_TRIS] {
+                put(b, storage(empty, "unused")?);
+            }
+            put(
+                binding::TRI_ORDER,
+                storage(bytemuck::cast_slice(&ps.bvh.tri_order), "tri_order")?,
+            );
+        } else {
+            put(
+                binding::NODES,
+                storage(bytemuck::cast_slice(&ps.bvh.nodes), "bvh_nodes")?,
+            );
+            put(
+                binding::BVH_TRIS,
+                storage(bytemuck::cast_slice(&bvh_tris(&ps.bvh)), "bvh_tris")?,
+            );
+            put(
+                binding::TRI_ORDER,
+                storage(bytemuck::cast_slice(&ps.bvh.tri_order), "tri_order")?,
+            );
+        }
+        let mut accel = None;
+        if ray_query {
+            let buf = |b: u32| by_binding[b as usize].as_ref().expect("uploaded above");
+            let leaf_order: Vec<[u32; 3]> = ps
+                .bvh
+                .tri_order
+                .iter()
+                .map(|&t| scene.indices[t as usize])
+                .collect();
+            let ordered = Buffer::storage_with(
+                ctx,
+                bytemuck::cast_slice(&leaf_order),
+                "indices in BVH order",
+                geometry_usage,
+            )?;
+            accel = Some(super::accel::SceneAccel::build(
+                ctx,
+                buf(binding::POSITIONS),
+                scene.positions.len() as u32,
+                &ordered,
+                scene.triangle_count() as u32,
+            )?);
+        }
         times.bvh_upload = t.elapsed().as_secs_f64();
         let ray_counts = Buffer::readback(ctx, 16, "ray_counts")?;
-        let (pipeline, compile, create) = Self::make_pipeline(ctx, Variant::PATHTRACE)?;
+        let (pipeline, compile, create) = Self::make_pipeline(ctx, Variant::PATHTRACE, ray_query)?;
         times.shader_compile = compile;
         times.pipeline = create;
         Ok(VulkanRenderer {
             pipeline,
+            accel,
             conformance: None,
             scene: SceneBuffers { by_binding },
             ray_counts,
@@ -336,6 +416,7 @@ impl VulkanRenderer {
             cluster_count: ps.lights.clusters.len() as u32,
             vertex_colors: scene.features.vertex_colors,
             times,
+            band_bytes: None,
             ctx: ctx.clone(),
         })
     }
@@ -343,20 +424,32 @@ impl VulkanRenderer {
     fn make_pipeline(
         ctx: &Arc<Context>,
         entry_file: &'static str,
+        ray_query: bool,
     ) -> Result<(ComputePipeline, f64, f64), VkError> {
         let t = Instant::now();
         let spirv = shaders::compile(&Variant {
             entry_file,
             float64: ctx.float64,
+            ray_query,
         })?;
         let compile = t.elapsed().as_secs_f64();
         let t = Instant::now();
-        let p = ComputePipeline::new(ctx, &spirv)?;
+        let p = ComputePipeline::new(ctx, &spirv, ray_query)?;
         Ok((p, compile, t.elapsed().as_secs_f64()))
     }
 
     pub fn context(&self) -> &Arc<Context> {
         &self.ctx
+    }
+
+    /// The acceleration structures' figures, on the ray query path.
+    pub fn accel_report(&self) -> Option<AccelReport> {
+        self.accel.as_ref().map(|a| AccelReport {
+            build_seconds: a.build_seconds,
+            blas_bytes: a.blas.size,
+            blas_bytes_before_compaction: a.blas_bytes_before_compaction,
+            tlas_bytes: a.tlas.size,
+        })
     }
 
     /// The push constants for `params`, before the per-dispatch sample range.
@@ -391,7 +484,9 @@ impl VulkanRenderer {
             light_count: self.light_count,
             cluster_count: self.cluster_count,
             vertex_colors: self.vertex_colors as u32,
-            _pad: [0; 3],
+            row_offset: 0,
+            band_rows: p.height,
+            _pad: 0,
         }
     }
 
@@ -414,11 +509,15 @@ impl VulkanRenderer {
         params: &GpuParams,
         accum: &Buffer,
         debug: &Buffer,
+        rows: u32,
     ) -> Result<(), VkError> {
-        pipeline.bind(&self.bound_buffers(accum, debug));
+        pipeline.bind(
+            &self.bound_buffers(accum, debug),
+            self.accel.as_ref().map(|a| a.tlas.raw),
+        );
         let groups = [
             params.width.div_ceil(WORKGROUP_X),
-            params.height.div_ceil(WORKGROUP_Y),
+            rows.div_ceil(WORKGROUP_Y),
             1,
         ];
         let device = &self.ctx.device;
@@ -460,20 +559,16 @@ impl VulkanRenderer {
         })
     }
 
-    fn accum_buffer(&self, width: u32, height: u32) -> Result<Buffer, VkError> {
-        let bytes = width as u64 * height as u64 * 32;
-        if bytes > self.ctx.limits.max_storage_buffer_range as u64 {
-            return Err(VkError::Other(format!(
-                "a {width}x{height} image needs {} MiB of per-pixel sums in one buffer; {} allows {} MiB",
-                bytes >> 20,
-                self.ctx.info.name,
-                self.ctx.limits.max_storage_buffer_range >> 20
-            )));
-        }
-        Buffer::readback(&self.ctx, bytes, "accum")
+    /// Rows per band: as many as fit one storage buffer of per-pixel sums.
+    fn band_rows(&self, width: u32, height: u32) -> u32 {
+        let per_row = width as u64 * 32;
+        let range = self.ctx.limits.max_storage_buffer_range as u64;
+        let fit = self.band_bytes.unwrap_or(range).min(range) / per_row.max(1);
+        (fit.min(height as u64) as u32).max(1)
     }
 
-    /// One dispatch of samples `sample_base .. sample_base + sample_count` for every pixel.
+    /// One dispatch (per band of rows) of samples `sample_base .. sample_base +
+    /// sample_count` for every pixel.
     pub fn batch(
         &mut self,
         params: &GpuParams,
@@ -481,49 +576,60 @@ impl VulkanRenderer {
         sample_count: u32,
     ) -> Result<Batch, VkError> {
         let (w, h) = (params.width, params.height);
-        if !matches!(&self.accum, Some((aw, ah, _)) if (*aw, *ah) == (w, h)) {
+        let band = self.band_rows(w, h);
+        if !matches!(&self.accum, Some((aw, ab, _)) if (*aw, *ab) == (w, band)) {
             self.accum = None;
-            self.accum = Some((w, h, self.accum_buffer(w, h)?));
+            let bytes = w as u64 * band as u64 * 32;
+            self.accum = Some((w, band, Buffer::readback(&self.ctx, bytes, "accum")?));
         }
         let accum = &self.accum.as_ref().expect("made above").2;
-        let p = GpuParams {
-            sample_base,
-            sample_count,
-            ..*params
-        };
-        let t = Instant::now();
-        self.run(&self.pipeline, &p, accum, &self.placeholder)?;
-        self.times.dispatch += t.elapsed().as_secs_f64();
-        let t = Instant::now();
-        let sums: Vec<[f32; 8]> = bytemuck::pod_collect_to_vec(
-            &accum.mapped()?[..(params.width * params.height) as usize * 32],
-        );
-        let c: Vec<u32> = bytemuck::pod_collect_to_vec(&self.ray_counts.mapped()?[..12]);
-        self.times.readback += t.elapsed().as_secs_f64();
-        Ok(Batch {
-            sums,
-            rays: RayCounts {
+        let mut sums: Vec<[f32; 8]> = Vec::with_capacity(w as usize * h as usize);
+        let mut rays = RayCounts::default();
+        let mut row = 0;
+        while row < h {
+            let rows = band.min(h - row);
+            let p = GpuParams {
+                sample_base,
+                sample_count,
+                row_offset: row,
+                band_rows: rows,
+                ..*params
+            };
+            let t = Instant::now();
+            self.run(&self.pipeline, &p, accum, &self.placeholder, rows)?;
+            self.times.dispatch += t.elapsed().as_secs_f64();
+            let t = Instant::now();
+            let n = (w * rows) as usize * 32;
+            sums.extend_from_slice(bytemuck::cast_slice::<u8, [f32; 8]>(&accum.mapped()?[..n]));
+            let c: Vec<u32> = bytemuck::pod_collect_to_vec(&self.ray_counts.mapped()?[..12]);
+            rays.add(&RayCounts {
                 camera: c[0] as u64,
                 bounce: c[1] as u64,
                 shadow: c[2] as u64,
-            },
-        })
+            });
+            self.times.readback += t.elapsed().as_secs_f64();
+            row += rows;
+        }
+        Ok(Batch { sums, rays })
     }
 
     /// The conformance kernel's output: per pixel [`CONFORMANCE_STRIDE`] floats.
     pub fn conformance(&mut self, params: &GpuParams, sample: u32) -> Result<Vec<f32>, VkError> {
         if self.conformance.is_none() {
-            self.conformance = Some(Self::make_pipeline(&self.ctx, Variant::CONFORMANCE)?.0);
+            let rq = self.accel.is_some();
+            self.conformance = Some(Self::make_pipeline(&self.ctx, Variant::CONFORMANCE, rq)?.0);
         }
         let n = (params.width * params.height * CONFORMANCE_STRIDE) as usize;
         let debug = Buffer::readback(&self.ctx, n as u64 * 4, "debug")?;
         let p = GpuParams {
             sample_base: sample,
             sample_count: 1,
+            row_offset: 0,
+            band_rows: params.height,
             ..*params
         };
         let pipeline = self.conformance.as_ref().expect("made above");
-        self.run(pipeline, &p, &self.placeholder, &debug)?;
+        self.run(pipeline, &p, &self.placeholder, &debug, params.height)?;
         Ok(bytemuck::pod_collect_to_vec(&debug.mapped()?[..n * 4]))
     }
 

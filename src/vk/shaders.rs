@@ -20,6 +20,7 @@ pub const SOURCES: &[(&str, &str)] = &[
         "trace_bvh.glsl",
         include_str!("../../shaders/trace_bvh.glsl"),
     ),
+    ("trace_rq.glsl", include_str!("../../shaders/trace_rq.glsl")),
     ("kernel.glsl", include_str!("../../shaders/kernel.glsl")),
     (
         "pathtrace.comp",
@@ -37,6 +38,9 @@ pub struct Variant {
     pub entry_file: &'static str,
     /// The exact-zero fallback of the triangle test in f64 (`shaderFloat64`).
     pub float64: bool,
+    /// Traversal through `GL_EXT_ray_query` instead of the software BVH; every
+    /// other line of the kernel is shared.
+    pub ray_query: bool,
 }
 
 impl Variant {
@@ -47,6 +51,9 @@ impl Variant {
         let mut d = crate::gpu_abi::glsl_defines();
         if self.float64 {
             d.push(("HEMI_FLOAT64".into(), "1".into()));
+        }
+        if self.ray_query {
+            d.push(("HEMI_RAY_QUERY".into(), "1".into()));
         }
         d
     }
@@ -80,6 +87,7 @@ fn compile_with(variant: &Variant, optimize: bool) -> Result<Vec<u32>, VkError> 
         shaderc::TargetEnv::Vulkan,
         shaderc::EnvVersion::Vulkan1_2 as u32,
     );
+    // SPIR-V 1.4+ is what VK_KHR_ray_query needs; Vulkan 1.2 accepts up to 1.5.
     opts.set_target_spirv(shaderc::SpirvVersion::V1_5);
     opts.set_optimization_level(if optimize {
         shaderc::OptimizationLevel::Performance
