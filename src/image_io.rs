@@ -64,10 +64,12 @@ pub fn check_output(path: &Path) -> Result<Format, OutputError> {
     let format = Format::from_path(path)?;
     let dir = parent_dir(path);
     if !dir.is_dir() {
-        return Err(err(
-            path,
-            format!("folder {} does not exist", dir.display()),
-        ));
+        let why = if dir.exists() {
+            format!("{} is not a folder", dir.display())
+        } else {
+            format!("folder {} does not exist", dir.display())
+        };
+        return Err(err(path, why));
     }
     if path.is_dir() {
         return Err(err(path, "is a folder"));

@@ -1,10 +1,11 @@
 //! The `hemi` command line: parses flags, calls the library, prints.
 
-use anyhow::{anyhow, bail, Result};
+use anyhow::{anyhow, bail, Context, Result};
 use clap::{Parser, Subcommand};
 use hemi::cpu::kernel::Estimator;
 use hemi::lights::LightPick;
-use hemi::render::{Backend, Progress, RenderSettings};
+use hemi::limits::MemoryBudget;
+use hemi::render::{Backend, Cancel, Progress, RenderSettings, StopReason};
 use hemi::scene::{self, LoadOptions};
 use std::io::IsTerminal;
 use std::path::PathBuf;
@@ -71,7 +72,7 @@ struct RenderArgs {
     #[arg(long)]
     threads: Option<usize>,
     /// PNG exposure in stops.
-    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true, value_parser = parse_finite)]
     exposure: f32,
     /// glTF camera by index or name (default: the first).
     #[arg(long)]
@@ -93,6 +94,14 @@ fn parse_seconds(s: &str) -> Result<f64, String> {
     }
 }
 
+fn parse_finite(s: &str) -> Result<f32, String> {
+    match s.parse::<f32>() {
+        Ok(v) if v.is_finite() => Ok(v),
+        Ok(_) => Err("must be a finite number".into()),
+        Err(_) => Err(format!("'{s}' is not a number")),
+    }
+}
+
 fn parse_rgb(s: &str) -> Result<[f32; 3], String> {
     let parts: Vec<f32> = s
         .split(',')
@@ -110,21 +119,42 @@ fn parse_rgb(s: &str) -> Result<[f32; 3], String> {
     }
 }
 
-/// A progress bar on stderr, only when stderr is a terminal.
-struct Bar(Option<indicatif::ProgressBar>);
+/// Progress on stderr: a bar on a terminal; otherwise (logs, pipes) one line
+/// after the first pass and then at most one every [`LOG_EVERY`].
+struct Bar {
+    bar: Option<indicatif::ProgressBar>,
+    log: bool,
+    last_log: Option<Duration>,
+}
+
+/// A line every 10 s shows a log reader that a long render is alive without
+/// filling the log (a day-long render writes under 9000 lines).
+const LOG_EVERY: Duration = Duration::from_secs(10);
 
 impl Progress for Bar {
-    fn update(&mut self, spp: u32, target: u32, _elapsed: Duration) {
-        if let Some(b) = &self.0 {
+    fn update(&mut self, spp: u32, target: u32, elapsed: Duration) {
+        if let Some(b) = &self.bar {
             if target != u32::MAX {
                 b.set_length(target as u64);
             }
             b.set_position(spp as u64);
+        } else if self.log && self.last_log.map_or(true, |t| elapsed >= t + LOG_EVERY) {
+            self.last_log = Some(elapsed);
+            let of = if target == u32::MAX {
+                String::new()
+            } else {
+                format!(" of {target}")
+            };
+            eprintln!("hemi: {spp}{of} spp after {:.1} s", elapsed.as_secs_f64());
         }
     }
 }
 
-fn cmd_render(a: RenderArgs) -> Result<()> {
+fn cmd_render(a: RenderArgs) -> Result<ExitCode> {
+    // First, so that a signal at any later point is a request to stop, not a kill.
+    let cancel = Cancel::new();
+    let interrupts =
+        hemi::signals::install(&cancel).context("cannot install the signal handlers")?;
     let spec = a.scene.clone().unwrap_or_else(|| "builtin:cornell".into());
     // Output problems are found before any work is done.
     for o in &a.output {
@@ -146,12 +176,31 @@ fn cmd_render(a: RenderArgs) -> Result<()> {
         sky: a.sky,
         backend: a.backend,
         threads: a.threads,
+        cancel: cancel.clone(),
     };
     settings.validate()?;
+    // The sample buffers are checked before the scene is read, and what is
+    // left of the budget bounds the scene.
+    let budget = MemoryBudget::system().map_err(|e| anyhow!(e))?;
+    let image_bytes = hemi::limits::image_bytes(a.width, a.height);
+    if let Some(b) = budget {
+        b.check(
+            || {
+                format!(
+                    "a {}x{} render ({} bytes per pixel)",
+                    a.width,
+                    a.height,
+                    hemi::limits::BYTES_PER_PIXEL
+                )
+            },
+            image_bytes,
+        )?;
+    }
     let t0 = Instant::now();
     let opts = LoadOptions {
         camera: a.camera.clone(),
         allow_external_uris: a.allow_external_uris,
+        memory_budget: budget.map(|b| b.less(image_bytes)),
     };
     let scene = scene::load(&spec, &opts).map_err(|e| anyhow!("{spec}: {e}"))?;
     let load_seconds = t0.elapsed().as_secs_f64();
@@ -159,7 +208,8 @@ fn cmd_render(a: RenderArgs) -> Result<()> {
         eprintln!("hemi: warning: {spec}: {w}");
     }
     let prepared = hemi::render::PreparedScene::new(scene);
-    let bar = if std::io::stderr().is_terminal() && !a.json {
+    let terminal = std::io::stderr().is_terminal();
+    let bar = if terminal && !a.json {
         let b = indicatif::ProgressBar::new(settings.spp.min(1 << 20) as u64);
         b.set_style(
             indicatif::ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {pos}/{len} spp")
@@ -169,23 +219,38 @@ fn cmd_render(a: RenderArgs) -> Result<()> {
     } else {
         None
     };
-    let mut progress = Bar(bar);
+    let mut progress = Bar {
+        bar,
+        log: !terminal,
+        last_log: None,
+    };
     if settings.backend == Backend::Auto {
         eprintln!("hemi: --backend auto: using the CPU (no Vulkan backend in this build yet)");
     }
     let (acc, mut report) = hemi::render::render(&prepared, &settings, &mut progress)?;
-    if let Some(b) = &progress.0 {
+    if let Some(b) = &progress.bar {
         b.finish_and_clear();
     }
     report.seconds.load = load_seconds;
+    let outs: Vec<String> = a.output.iter().map(|o| o.display().to_string()).collect();
+    let interrupted = report.stop_reason == StopReason::Interrupted;
+    if interrupted && acc.spp == 0 {
+        if a.json {
+            println!("{}", serde_json::to_string_pretty(&report)?);
+        }
+        eprintln!(
+            "hemi: interrupted by {} before the first pass finished; nothing written",
+            interrupts.name()
+        );
+        return Ok(ExitCode::from(interrupts.exit_status()));
+    }
     let pixels = acc.mean();
     for o in &a.output {
         hemi::image_io::write_image(o, a.width, a.height, &pixels, a.exposure)?;
     }
     if a.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
-    } else {
-        let outs: Vec<String> = a.output.iter().map(|o| o.display().to_string()).collect();
+    } else if !interrupted {
         eprintln!(
             "hemi: {} spp in {:.2} s ({:.1} M rays/s, {} triangles, {} lights) -> {}",
             report.spp,
@@ -202,15 +267,30 @@ fn cmd_render(a: RenderArgs) -> Result<()> {
             report.nonfinite_samples
         );
     }
-    Ok(())
+    if interrupted {
+        let target = if settings.spp == u32::MAX {
+            String::new()
+        } else {
+            format!(" of {}", settings.spp)
+        };
+        eprintln!(
+            "hemi: interrupted by {}: wrote {} spp{target} after {:.2} s -> {}",
+            interrupts.name(),
+            acc.spp,
+            report.seconds.render,
+            outs.join(", ")
+        );
+        return Ok(ExitCode::from(interrupts.exit_status()));
+    }
+    Ok(ExitCode::SUCCESS)
 }
 
-fn cmd_info(json: bool) -> Result<()> {
+fn cmd_info(json: bool) -> Result<ExitCode> {
     match hemi::vk::list_devices() {
         Ok(devs) => {
             if json {
                 println!("{}", serde_json::to_string_pretty(&devs)?);
-                return Ok(());
+                return Ok(ExitCode::SUCCESS);
             }
             if devs.is_empty() {
                 println!("Vulkan loader found, but no devices");
@@ -227,7 +307,7 @@ fn cmd_info(json: bool) -> Result<()> {
                     if d.acceleration_structure { "yes" } else { "no" }
                 );
             }
-            Ok(())
+            Ok(ExitCode::SUCCESS)
         }
         Err(hemi::vk::VkError::NoLoader(msg)) => {
             if json {
@@ -236,7 +316,7 @@ fn cmd_info(json: bool) -> Result<()> {
             eprintln!(
                 "hemi: no Vulkan loader was found ({msg}); only the CPU backend is available"
             );
-            Ok(())
+            Ok(ExitCode::SUCCESS)
         }
         Err(e) => bail!(e),
     }
@@ -246,11 +326,11 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Render(a) => cmd_render(a),
-        Command::Integrate(a) => hemi::integrate::cli::run(&a),
+        Command::Integrate(a) => hemi::integrate::cli::run(&a).map(|()| ExitCode::SUCCESS),
         Command::Info { json } => cmd_info(json),
     };
     match result {
-        Ok(()) => ExitCode::SUCCESS,
+        Ok(code) => code,
         Err(e) => {
             eprintln!("hemi: error: {e:#}");
             ExitCode::FAILURE

@@ -19,6 +19,8 @@ use crate::lights::{LightList, LightPick};
 use crate::scene::Scene;
 use glam::Vec3;
 use serde::Serialize;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 /// The crate version and the commit it was built from.
@@ -81,6 +83,35 @@ pub struct RenderSettings {
     pub backend: Backend,
     /// Worker threads for the CPU backend; `None` uses every core.
     pub threads: Option<usize>,
+    /// Set from outside (a signal, a UI) to stop the render early.
+    pub cancel: Cancel,
+}
+
+/// A backend-neutral request to stop a render early. Backends check it between
+/// units of work (the CPU between tiles and passes; a GPU backend between
+/// dispatches) and keep only whole passes, so the image they return holds the
+/// same number of samples in every pixel. Clones share one flag.
+#[derive(Clone, Debug, Default)]
+pub struct Cancel(Arc<AtomicBool>);
+
+impl Cancel {
+    pub fn new() -> Cancel {
+        Cancel::default()
+    }
+
+    pub fn cancel(&self) {
+        self.0.store(true, Ordering::SeqCst);
+    }
+
+    #[inline]
+    pub fn is_cancelled(&self) -> bool {
+        self.0.load(Ordering::Relaxed)
+    }
+
+    /// The shared flag itself, for signal handlers that set it directly.
+    pub fn flag(&self) -> Arc<AtomicBool> {
+        Arc::clone(&self.0)
+    }
 }
 
 impl Default for RenderSettings {
@@ -97,6 +128,7 @@ impl Default for RenderSettings {
             sky: None,
             backend: Backend::Cpu,
             threads: None,
+            cancel: Cancel::default(),
         }
     }
 }
@@ -175,10 +207,42 @@ pub enum RenderError {
     Settings(String),
     #[error("the Vulkan backend is not available in this build yet; use --backend cpu (or auto)")]
     VulkanUnavailable,
+    /// The render would not fit in host memory (checked before allocating).
+    #[error(transparent)]
+    Memory(#[from] crate::limits::MemoryError),
+    /// A GPU backend failed at run time: device lost, out of device memory, a
+    /// pipeline or shader that would not build. `cpu_fallback` says whether the
+    /// same settings can be rendered on the CPU instead; with `--backend auto`
+    /// the caller does so and says why (see [`RenderError::allows_cpu_fallback`]).
+    #[error("{backend} backend: {reason}")]
+    Device {
+        backend: &'static str,
+        reason: String,
+        cpu_fallback: bool,
+    },
+}
+
+impl RenderError {
+    /// Whether `--backend auto` may retry this render on the CPU.
+    pub fn allows_cpu_fallback(&self) -> bool {
+        matches!(
+            self,
+            RenderError::VulkanUnavailable
+                | RenderError::Device {
+                    cpu_fallback: true,
+                    ..
+                }
+        )
+    }
 }
 
 impl RenderSettings {
     pub fn validate(&self) -> Result<(), RenderError> {
+        // Pixel indices are u32 in the kernels (and 32-bit invocation ids on a
+        // GPU): 2^28 pixels (16384²) leaves them a factor 16 of headroom, and its
+        // sample buffers alone (96 bytes a pixel, see `limits`) are 24 GiB, all
+        // the memory of the machines this project targets. 2^15 per side allows
+        // panoramas of up to 32768 × 8192 within that count.
         const MAX_SIDE: u32 = 1 << 15;
         const MAX_PIXELS: u64 = 1 << 28;
         if self.width == 0 || self.height == 0 {
@@ -191,12 +255,20 @@ impl RenderSettings {
             || self.width as u64 * self.height as u64 > MAX_PIXELS
         {
             return Err(RenderError::Settings(format!(
-                "image size {}x{} is too large (at most {MAX_SIDE} per side and {MAX_PIXELS} pixels; the accumulator needs 48 bytes per pixel)",
-                self.width, self.height
+                "image size {}x{} is too large: its sample buffers would need {} ({} bytes per pixel); the limit is {MAX_SIDE} pixels per side and {MAX_PIXELS} pixels in all",
+                self.width,
+                self.height,
+                crate::limits::human(crate::limits::image_bytes(self.width, self.height)),
+                crate::limits::BYTES_PER_PIXEL,
             )));
         }
         if self.spp == 0 {
             return Err(RenderError::Settings("--spp must be at least 1".into()));
+        }
+        if self.threads == Some(0) {
+            return Err(RenderError::Settings(
+                "--threads must be at least 1 (leave it out to use every core)".into(),
+            ));
         }
         if self.max_depth == 0 {
             return Err(RenderError::Settings(
@@ -251,7 +323,7 @@ pub fn render(
     let pool = {
         let mut b = rayon::ThreadPoolBuilder::new();
         if let Some(t) = settings.threads {
-            b = b.num_threads(t.max(1));
+            b = b.num_threads(t);
         }
         b.build()
             .map_err(|e| RenderError::Settings(format!("cannot start worker threads: {e}")))?
@@ -265,6 +337,7 @@ pub fn render(
             &mut acc,
             settings.spp,
             settings.time_limit,
+            &settings.cancel,
             progress,
         )
     });

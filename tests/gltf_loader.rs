@@ -5,11 +5,9 @@ use hemi::scene::{load, LoadOptions, Scene, SceneError, TextureRef, WrapMode};
 use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
 
-const SAMPLES: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/assets/gltf-samples");
+mod common;
 
-fn sample(rel: &str) -> PathBuf {
-    Path::new(SAMPLES).join(rel)
-}
+use common::gltf::{buffer, data_uri, doc, embedded_doc, sample, textured_doc, SAMPLES, TRI};
 
 fn load_path(p: &Path, opts: &LoadOptions) -> Result<Scene, SceneError> {
     load(p.to_str().expect("test paths are UTF-8"), opts)
@@ -548,56 +546,6 @@ fn quantized_matches_float_variant() {
 
 // ------------------------------------------------------------ synthetic files
 
-/// A little-endian buffer holding f32 positions, then u16 indices.
-fn buffer(positions: &[[f32; 3]], indices: &[u16]) -> Vec<u8> {
-    let mut b = Vec::new();
-    for p in positions.iter().flatten() {
-        b.extend_from_slice(&p.to_le_bytes());
-    }
-    for i in indices {
-        b.extend_from_slice(&i.to_le_bytes());
-    }
-    while b.len() % 4 != 0 {
-        b.push(0);
-    }
-    b
-}
-
-/// One indexed triangle mesh under one node, with the buffer at `uri`.
-fn doc(positions: &[[f32; 3]], indices: &[u16], uri: &str) -> Value {
-    let pos_len = positions.len() * 12;
-    json!({
-        "asset": {"version": "2.0"},
-        "scene": 0,
-        "scenes": [{"nodes": [0]}],
-        "nodes": [{"mesh": 0}],
-        "meshes": [{"primitives": [{"attributes": {"POSITION": 0}, "indices": 1}]}],
-        "accessors": [
-            {"bufferView": 0, "componentType": 5126, "count": positions.len(), "type": "VEC3"},
-            {"bufferView": 1, "componentType": 5123, "count": indices.len(), "type": "SCALAR"}
-        ],
-        "bufferViews": [
-            {"buffer": 0, "byteOffset": 0, "byteLength": pos_len},
-            {"buffer": 0, "byteOffset": pos_len, "byteLength": indices.len() * 2}
-        ],
-        "buffers": [{"uri": uri, "byteLength": pos_len + indices.len() * 2}]
-    })
-}
-
-const TRI: [[f32; 3]; 3] = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]];
-
-fn data_uri(bytes: &[u8]) -> String {
-    use base64::Engine as _;
-    format!(
-        "data:application/octet-stream;base64,{}",
-        base64::engine::general_purpose::STANDARD.encode(bytes)
-    )
-}
-
-fn embedded_doc(positions: &[[f32; 3]], indices: &[u16]) -> Value {
-    doc(positions, indices, &data_uri(&buffer(positions, indices)))
-}
-
 struct Tmp {
     dir: tempfile::TempDir,
 }
@@ -800,17 +748,6 @@ fn external_bin_with_percent_encoding_loads() {
     assert_eq!(t.load("x.gltf", &d).unwrap().triangle_count(), 1);
 }
 
-fn textured_doc(image_uri: &str) -> Value {
-    let mut d = embedded_doc(&TRI, &[0, 1, 2]);
-    d["meshes"][0]["primitives"][0]["material"] = json!(0);
-    d["materials"] = json!([{"pbrMetallicRoughness": {"baseColorTexture": {"index": 0}},
-                            "emissiveTexture": {"index": 0}, "emissiveFactor": [1, 1, 1]}]);
-    d["textures"] = json!([{"source": 0, "sampler": 0}]);
-    d["samplers"] = json!([{"magFilter": 9728, "wrapS": 33071}]);
-    d["images"] = json!([{"uri": image_uri}]);
-    d
-}
-
 #[test]
 fn image_that_is_not_an_image_is_an_error() {
     let t = Tmp::new();
@@ -954,12 +891,18 @@ fn no_triangles_is_empty() {
     let t = Tmp::new();
     let mut d = embedded_doc(&TRI, &[0, 1, 2]);
     d["nodes"] = json!([{"name": "nothing here"}]);
-    assert!(matches!(t.load("e.gltf", &d), Err(SceneError::Empty)));
+    assert!(matches!(
+        t.load("e.gltf", &d),
+        Err(SceneError::Empty { .. })
+    ));
 
     // Only points: skipped, so nothing is left.
     let mut d = embedded_doc(&TRI, &[0, 1, 2]);
     d["meshes"][0]["primitives"][0]["mode"] = json!(0);
-    assert!(matches!(t.load("p.gltf", &d), Err(SceneError::Empty)));
+    assert!(matches!(
+        t.load("p.gltf", &d),
+        Err(SceneError::Empty { .. })
+    ));
 }
 
 #[test]
@@ -967,7 +910,9 @@ fn only_degenerate_triangles_is_empty() {
     let t = Tmp::new();
     let line = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [2.0, 0.0, 0.0]];
     let d = embedded_doc(&line, &[0, 1, 2, 0, 0, 1]);
-    assert!(matches!(t.load("d.gltf", &d), Err(SceneError::Empty)));
+    let e = t.load("d.gltf", &d).unwrap_err();
+    assert!(matches!(e, SceneError::Empty { dropped: 2 }), "{e}");
+    assert!(e.to_string().contains("all 2 it had are degenerate"), "{e}");
 }
 
 /// A tetrahedron with outward counter-clockwise faces.

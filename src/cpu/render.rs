@@ -1,5 +1,7 @@
 //! Progressive CPU rendering: passes of a few samples per pixel over 16×16
-//! tiles with rayon, until the sample count or the time budget is reached.
+//! tiles with rayon, until the sample count or the time budget is reached, or
+//! the render is cancelled. A cancel is seen between tiles; the pass it cuts
+//! short is dropped whole, so every pixel keeps the same sample count.
 //!
 //! Every pixel's samples are summed in sample order and every random number
 //! depends only on (pixel, sample, dimension, seed), so the image is the same
@@ -7,7 +9,7 @@
 
 use super::kernel::{trace_path, KernelParams, RayCounts};
 use crate::accum::Accumulator;
-use crate::render::{PreparedScene, Progress, StopReason};
+use crate::render::{Cancel, PreparedScene, Progress, StopReason};
 use rayon::prelude::*;
 use std::time::{Duration, Instant};
 
@@ -76,13 +78,16 @@ fn render_tile(
 }
 
 /// Renders into `acc` until `target_spp` samples per pixel are accumulated or
-/// `time_limit` passes (checked between passes), or `progress` asks to stop.
+/// `time_limit` passes (checked between passes), or `progress` asks to stop
+/// (between passes), or `cancel` is set (between tiles; the unfinished pass
+/// is discarded).
 pub fn render(
     ps: &PreparedScene,
     params: &KernelParams,
     acc: &mut Accumulator,
     target_spp: u32,
     time_limit: Option<Duration>,
+    cancel: &Cancel,
     progress: &mut dyn Progress,
 ) -> (CpuRenderStats, StopReason) {
     let start = Instant::now();
@@ -101,16 +106,20 @@ pub fn render(
                 break StopReason::TimeLimit;
             }
         }
-        if progress.should_stop() {
+        if progress.should_stop() || cancel.is_cancelled() {
             break StopReason::Interrupted;
         }
         let s0 = acc.spp;
         let s1 = s0.saturating_add(pass_spp).min(target_spp);
         let pass_start = Instant::now();
-        let results: Vec<TileResult> = tiles
+        let results: Option<Vec<TileResult>> = tiles
             .par_iter()
-            .map(|&t| render_tile(ps, params, t, s0..s1))
+            .map(|&t| (!cancel.is_cancelled()).then(|| render_tile(ps, params, t, s0..s1)))
             .collect();
+        let Some(results) = results else {
+            // Some tiles of this pass were skipped: keep none of it.
+            break StopReason::Interrupted;
+        };
         for r in results {
             for dy in 0..r.h {
                 for dx in 0..r.w {

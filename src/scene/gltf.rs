@@ -39,7 +39,11 @@ const IMPLEMENTED: &[&str] = &[
     "EXT_mesh_gpu_instancing",
 ];
 
-/// Refuse scenes whose flattened size would exhaust memory long before rendering.
+/// Refuse scenes whose flattened size would exhaust memory long before rendering:
+/// at [`crate::limits::BYTES_PER_TRIANGLE`] (352) bytes each, 2·10⁸ triangles
+/// need 70 GiB, more than any machine this project runs on, and the count stays
+/// far below the 2³² vertex indices and 2³¹ BVH node indices. With a memory
+/// budget the budget usually refuses a scene long before this.
 const MAX_TRIANGLES: usize = 200_000_000;
 /// An accessor without a bufferView is all zeros; nothing in the file bounds its
 /// count, so cap what a tiny file can make us allocate.
@@ -63,18 +67,25 @@ fn gltf_err(msg: impl Into<String>) -> SceneError {
 pub fn load(path: &Path, opts: &LoadOptions) -> Result<Scene, SceneError> {
     let bytes =
         std::fs::read(path).map_err(|e| SceneError::Io(format!("cannot read the file: {e}")))?;
+    load_bytes(&bytes, path, opts)
+}
+
+/// Loads the contents of a `.gltf` or `.glb` file; `path` names it (its folder
+/// resolves relative URIs; a `.glb` extension asks for the GLB magic). The fuzz
+/// tests call this directly, without writing files.
+pub fn load_bytes(bytes: &[u8], path: &Path, opts: &LoadOptions) -> Result<Scene, SceneError> {
     let glb_ext = path
         .extension()
         .is_some_and(|e| e.eq_ignore_ascii_case("glb"));
     let (json_bytes, bin) = if bytes.starts_with(GLB_MAGIC) {
-        parse_glb(&bytes)?
+        parse_glb(bytes)?
     } else if glb_ext {
-        let head = bytes.get(..4).unwrap_or(&bytes);
+        let head = bytes.get(..4).unwrap_or(bytes);
         return Err(gltf_err(format!(
             "not a GLB file: bad magic {head:02x?} (expected \"glTF\")"
         )));
     } else {
-        (bytes.as_slice(), None)
+        (bytes, None)
     };
     // The spec lets readers ignore a UTF-8 byte order mark; serde_json would reject it.
     let json_bytes = json_bytes
@@ -192,6 +203,11 @@ struct Loader<'a> {
     morph_meshes: usize,
     skinned_nodes: usize,
     texcoord_clamped: usize,
+    /// Triangles and vertices decoded or emitted so far, and texture bytes,
+    /// all counted against `opts.memory_budget` before they are allocated.
+    reserved_tris: u64,
+    reserved_verts: u64,
+    reserved_texture_bytes: u64,
 }
 
 impl<'a> Loader<'a> {
@@ -217,6 +233,9 @@ impl<'a> Loader<'a> {
             morph_meshes: 0,
             skinned_nodes: 0,
             texcoord_clamped: 0,
+            reserved_tris: 0,
+            reserved_verts: 0,
+            reserved_texture_bytes: 0,
         };
         for (i, buf) in root.buffers.iter().enumerate() {
             let what = format!("buffer {i}");
@@ -322,6 +341,63 @@ impl<'a> Loader<'a> {
             ));
         }
         Ok(self.base_dir.join(rel))
+    }
+
+    // ---------------------------------------------------------------- limits
+
+    /// Counts `tris` triangles, `verts` vertices and `texture_bytes` more against
+    /// the triangle limit and the memory budget, before they are allocated.
+    fn reserve(&mut self, tris: u64, verts: u64, texture_bytes: u64) -> Result<(), SceneError> {
+        self.reserved_tris = self.reserved_tris.saturating_add(tris);
+        self.reserved_verts = self.reserved_verts.saturating_add(verts);
+        self.reserved_texture_bytes = self.reserved_texture_bytes.saturating_add(texture_bytes);
+        if self.reserved_tris > MAX_TRIANGLES as u64 {
+            return Err(gltf_err(format!(
+                "the scene has at least {} triangles, more than the {MAX_TRIANGLES} hemi accepts",
+                self.reserved_tris
+            )));
+        }
+        if let Some(budget) = self.opts.memory_budget {
+            let needed = crate::limits::scene_bytes(self.reserved_tris, self.reserved_verts)
+                .saturating_add(self.reserved_texture_bytes);
+            let (t, v, x) = (
+                self.reserved_tris,
+                self.reserved_verts,
+                self.reserved_texture_bytes,
+            );
+            budget.check(
+                || {
+                    let mut what = format!(
+                        "the scene (at least {t} triangles and {v} vertices, {} and {} bytes each",
+                        crate::limits::BYTES_PER_TRIANGLE,
+                        crate::limits::BYTES_PER_VERTEX
+                    );
+                    if x > 0 {
+                        what += &format!(", and {} of textures", crate::limits::human(x));
+                    }
+                    what + ")"
+                },
+                needed,
+            )?;
+        }
+        Ok(())
+    }
+
+    /// The `count` of accessor `index`, capped at what its data could hold
+    /// (every element takes at least a byte), so that a count the data cannot
+    /// back is reported by [`Loader::read_raw`] as such, not as a memory need.
+    fn accessor_count(&self, index: usize) -> u64 {
+        let Some(acc) = self.root.accessors.get(index) else {
+            return 0;
+        };
+        let cap = match acc.buffer_view {
+            Some(v) => self.root.buffer_views.get(v.value()).map_or(0, |view| {
+                let buf = self.buffers.get(view.buffer.value()).map_or(0, Vec::len);
+                view.byte_length.0.min(buf as u64)
+            }),
+            None => MAX_ZERO_FILLED as u64,
+        };
+        acc.count.0.min(cap)
     }
 
     // ---------------------------------------------------------------- accessors
@@ -571,6 +647,17 @@ impl<'a> Loader<'a> {
             let attr = |s: Semantic| prim.attributes.get(&Checked::Valid(s)).map(|a| a.value());
             let pos = attr(Semantic::Positions)
                 .ok_or_else(|| gltf_err(format!("{ctx} has no POSITION attribute")))?;
+            // Count the primitive against the limits before decoding it: a small
+            // file can make many primitives read the same large accessor.
+            let verts = self.accessor_count(pos);
+            let corners = prim
+                .indices
+                .map_or(verts, |ia| self.accessor_count(ia.value()));
+            let tris = match mode {
+                Mode::TriangleStrip | Mode::TriangleFan => corners.saturating_sub(2),
+                _ => corners / 3,
+            };
+            self.reserve(tris, verts, 0)?;
             let positions = self.read_attr::<3>(pos, &format!("{ctx} POSITION"), false)?;
             let n = positions.len();
             let n32 = u32::try_from(n)
@@ -657,6 +744,7 @@ impl<'a> Loader<'a> {
         // A mirroring transform turns counter-clockwise triangles clockwise.
         let flip = Mat3::from_mat4(world).determinant() < 0.0;
         for p in prims.iter() {
+            self.reserve(p.tris.len() as u64, p.positions.len() as u64, 0)?;
             let mat = self.material(p.material)?;
             let base = self.scene.positions.len();
             let base32 = base
@@ -962,8 +1050,35 @@ impl<'a> Loader<'a> {
             (None, Some(v)) => self.view_bytes(v.value(), &what)?.0.to_vec(),
             (None, None) => return Err(gltf_err(format!("{what} has neither uri nor bufferView"))),
         };
-        let decoded = image::load_from_memory(&bytes)
+        let not_image = |e: image::ImageError| match e {
+            image::ImageError::Limits(l) => gltf_err(format!("{what} is too large to decode: {l}")),
+            e => gltf_err(format!("{what} is not a readable image: {e}")),
+        };
+        let reader = image::ImageReader::new(std::io::Cursor::new(&bytes))
+            .with_guessed_format()
             .map_err(|e| gltf_err(format!("{what} is not a readable image: {e}")))?;
+        // The header's size, checked against the budget before any texel is decoded.
+        let (w, h) = reader.into_dimensions().map_err(not_image)?;
+        let need = crate::limits::texture_bytes(w, h);
+        if let Some(budget) = self.opts.memory_budget {
+            let spent = crate::limits::scene_bytes(self.reserved_tris, self.reserved_verts)
+                .saturating_add(self.reserved_texture_bytes);
+            budget.less(spent).check(
+                || {
+                    format!(
+                        "{what} ({w}x{h}, {} bytes per texel decoded)",
+                        crate::limits::BYTES_PER_TEXEL
+                    )
+                },
+                need,
+            )?;
+        }
+        self.reserve(0, 0, need)?;
+        let decoded = image::ImageReader::new(std::io::Cursor::new(&bytes))
+            .with_guessed_format()
+            .map_err(|e| gltf_err(format!("{what} is not a readable image: {e}")))?
+            .decode()
+            .map_err(not_image)?;
         let (width, height) = (decoded.width(), decoded.height());
         if width == 0 || height == 0 {
             return Err(gltf_err(format!("{what} is empty")));
@@ -1074,9 +1189,12 @@ impl<'a> Loader<'a> {
 
         self.push_warnings();
         self.scene.features.textured = !self.scene.textures.is_empty();
-        self.scene.drop_degenerate_triangles();
+        let dropped = self.scene.drop_degenerate_triangles();
         // Validate before framing: an empty scene has no bounds to frame.
-        self.scene.validate()?;
+        self.scene.validate().map_err(|e| match e {
+            SceneError::Empty { .. } => SceneError::Empty { dropped },
+            e => e,
+        })?;
         self.scene.camera = match self.pick_camera(&camera_nodes)? {
             Some(cam) => cam,
             None => {

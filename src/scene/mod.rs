@@ -171,7 +171,7 @@ impl Scene {
             return Err(SceneError::Invalid("material index out of range".into()));
         }
         if self.indices.is_empty() {
-            return Err(SceneError::Empty);
+            return Err(SceneError::Empty { dropped: 0 });
         }
         Ok(())
     }
@@ -186,8 +186,14 @@ pub enum SceneError {
     Gltf(String),
     #[error("required extension {0} is not supported by hemi")]
     UnsupportedExtension(String),
-    #[error("the scene has no triangles to render")]
-    Empty,
+    /// No triangle is left to render; `dropped` were degenerate.
+    #[error("the scene has no triangles to render{}", if *.dropped > 0 {
+        format!(" (all {} it had are degenerate: zero area or non-finite coordinates)", .dropped)
+    } else { String::new() })]
+    Empty { dropped: usize },
+    /// Loading the scene would not fit in memory (checked before allocating).
+    #[error(transparent)]
+    Memory(#[from] crate::limits::MemoryError),
     #[error("{0}")]
     Invalid(String),
 }
@@ -199,6 +205,9 @@ pub struct LoadOptions {
     pub camera: Option<String>,
     /// Allow URIs that are absolute or leave the scene's folder.
     pub allow_external_uris: bool,
+    /// Refuse, before allocating, a scene whose geometry and textures would
+    /// need more memory than this (see [`crate::limits`]); `None`: no check.
+    pub memory_budget: Option<crate::limits::MemoryBudget>,
 }
 
 /// Loads a scene: `builtin:NAME` for an embedded scene, otherwise a `.gltf`/`.glb` file.

@@ -2,6 +2,8 @@
 //! and the statistical tests that decide whether two renders agree.
 #![allow(dead_code)]
 
+pub mod gltf;
+
 use hemi::accum::Accumulator;
 use hemi::render::{render, NoProgress, PreparedScene, RenderSettings};
 use hemi::scene::Scene;

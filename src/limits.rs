@@ -1,0 +1,259 @@
+//! Resource limits, checked before allocating: what an image's sample buffers,
+//! a scene's geometry and BVH, and a decoded texture take in host memory, and
+//! how much the machine has free.
+//!
+//! The byte counts are upper estimates of the peak, so a check refuses work
+//! that would not fit rather than letting the kernel's OOM killer end a long
+//! render. They are per-element constants with their breakdown next to them;
+//! when a data structure grows, its constant here must grow too.
+//!
+//! [`MemoryBudget::system`] is `MemAvailable` from `/proc/meminfo`, lowered by
+//! the `HEMI_MEMORY_LIMIT` environment variable (bytes, or with a K/M/G/T
+//! suffix, powers of 1024) where a farm wants to cap each job.
+
+/// Peak bytes per pixel of a CPU render and its output:
+/// the accumulator's f64 sum and sum of squares (2 × 3 × 8 = 48), the tile
+/// results of one pass, which cover the whole image before they are merged
+/// (another 48), then, while the accumulator is still alive, the f32 mean
+/// image (12) and the encoder's buffers (EXR: a flat f32 copy and its encoded
+/// bytes, at most 2 × 12). 48 + 48 = 96 is the larger of the two phases.
+pub const BYTES_PER_PIXEL: u64 = 96;
+
+/// Bytes per triangle while loading and preparing a scene, at the peak:
+/// loading holds the index accessor as f64 (3 × 8 = 24) and as u32 (12), the
+/// decoded primitive's triangles (12), the scene's indices and material (16)
+/// and the copy made when degenerate triangles are dropped (16): 80, rounded
+/// up to 96. Preparing adds the corner copy (36), the BVH builder's primitive
+/// references (28), up to 2N nodes of 32 bytes, built in per-subtree vectors
+/// and then flattened (2 × 64), the leaf-ordered corners (36), the triangle
+/// order (4) and normals (12): 244, rounded up to 256.
+pub const BYTES_PER_TRIANGLE: u64 = 96 + 256;
+
+/// Bytes per vertex while loading: the decoded accessors as f64 (position 24,
+/// two UV sets 32, colour 32), their f32 forms (12 + 16 + 16) and the scene's
+/// copy of all four (44): 176, rounded up to 192.
+pub const BYTES_PER_VERTEX: u64 = 192;
+
+/// Bytes per texel of a texture: the decoder's output (at most RGBA f32, 16),
+/// its 8-bit RGBA conversion (4), the linear RGBA f32 image (16) and the
+/// scene's copy of it (16): 52, rounded up to 64.
+pub const BYTES_PER_TEXEL: u64 = 64;
+
+/// Where a [`MemoryBudget`] came from, for messages.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BudgetSource {
+    /// `MemAvailable` in `/proc/meminfo`.
+    MemAvailable,
+    /// The `HEMI_MEMORY_LIMIT` environment variable.
+    EnvLimit,
+    /// Set by the caller (tests, library users).
+    Given,
+}
+
+impl std::fmt::Display for BudgetSource {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            BudgetSource::MemAvailable => "MemAvailable in /proc/meminfo",
+            BudgetSource::EnvLimit => "HEMI_MEMORY_LIMIT",
+            BudgetSource::Given => "the memory budget",
+        })
+    }
+}
+
+/// How many bytes of host memory a render may use.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct MemoryBudget {
+    pub bytes: u64,
+    pub source: BudgetSource,
+}
+
+/// A resource check that failed: what was needed and what there was.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("{what} needs about {} of memory, but only {} is available ({limit})", human(*.needed), human(*.available))]
+pub struct MemoryError {
+    pub what: String,
+    pub needed: u64,
+    pub available: u64,
+    /// Where the available figure came from.
+    pub limit: BudgetSource,
+}
+
+impl MemoryBudget {
+    pub fn given(bytes: u64) -> MemoryBudget {
+        MemoryBudget {
+            bytes,
+            source: BudgetSource::Given,
+        }
+    }
+
+    /// The machine's free memory, capped by `HEMI_MEMORY_LIMIT`; `Ok(None)`
+    /// where neither is known (no `/proc/meminfo`). A malformed variable is an error.
+    pub fn system() -> Result<Option<MemoryBudget>, String> {
+        let avail = std::fs::read_to_string("/proc/meminfo")
+            .ok()
+            .and_then(|t| parse_meminfo(&t))
+            .map(|bytes| MemoryBudget {
+                bytes,
+                source: BudgetSource::MemAvailable,
+            });
+        let env = match std::env::var("HEMI_MEMORY_LIMIT") {
+            Ok(v) => Some(MemoryBudget {
+                bytes: parse_size(&v).ok_or_else(|| {
+                    format!("HEMI_MEMORY_LIMIT='{v}' is not a size (e.g. 512M, 8G or bytes)")
+                })?,
+                source: BudgetSource::EnvLimit,
+            }),
+            Err(_) => None,
+        };
+        Ok(match (avail, env) {
+            (Some(a), Some(e)) => Some(if e.bytes < a.bytes { e } else { a }),
+            (a, e) => a.or(e),
+        })
+    }
+
+    /// Refuses `needed` bytes for `what` when they exceed the budget.
+    pub fn check(&self, what: impl FnOnce() -> String, needed: u64) -> Result<(), MemoryError> {
+        if needed <= self.bytes {
+            Ok(())
+        } else {
+            Err(MemoryError {
+                what: what(),
+                needed,
+                available: self.bytes,
+                limit: self.source,
+            })
+        }
+    }
+
+    /// The budget left after `bytes` are spent.
+    pub fn less(&self, bytes: u64) -> MemoryBudget {
+        MemoryBudget {
+            bytes: self.bytes.saturating_sub(bytes),
+            source: self.source,
+        }
+    }
+}
+
+/// Peak bytes of rendering a `width × height` image ([`BYTES_PER_PIXEL`]).
+pub fn image_bytes(width: u32, height: u32) -> u64 {
+    u64::from(width) * u64::from(height) * BYTES_PER_PIXEL
+}
+
+/// Peak bytes of loading and preparing `triangles` triangles over `vertices` vertices.
+pub fn scene_bytes(triangles: u64, vertices: u64) -> u64 {
+    triangles
+        .saturating_mul(BYTES_PER_TRIANGLE)
+        .saturating_add(vertices.saturating_mul(BYTES_PER_VERTEX))
+}
+
+/// Peak bytes of decoding a `width × height` texture ([`BYTES_PER_TEXEL`]).
+pub fn texture_bytes(width: u32, height: u32) -> u64 {
+    u64::from(width) * u64::from(height) * BYTES_PER_TEXEL
+}
+
+/// `MemAvailable` in bytes from the text of `/proc/meminfo`.
+pub fn parse_meminfo(text: &str) -> Option<u64> {
+    let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let mut parts = line.split_whitespace().skip(1);
+    let value: u64 = parts.next()?.parse().ok()?;
+    match parts.next() {
+        Some("kB") => value.checked_mul(1024),
+        None => Some(value),
+        Some(_) => None,
+    }
+}
+
+/// `123`, `64K`, `512M`, `8G`, `1T` (powers of 1024; an optional trailing `B`
+/// or `iB`). `None` for anything else, including zero-free garbage and overflow.
+pub fn parse_size(s: &str) -> Option<u64> {
+    let s = s.trim();
+    let s = s
+        .strip_suffix("iB")
+        .or_else(|| s.strip_suffix('B'))
+        .unwrap_or(s);
+    let (digits, shift) = match s.char_indices().last()? {
+        (i, c) if c.is_ascii_alphabetic() => {
+            let shift = match c.to_ascii_uppercase() {
+                'K' => 10,
+                'M' => 20,
+                'G' => 30,
+                'T' => 40,
+                _ => return None,
+            };
+            (&s[..i], shift)
+        }
+        _ => (s, 0),
+    };
+    let n: u64 = digits.trim().parse().ok()?;
+    n.checked_mul(1u64 << shift)
+}
+
+/// `1.5 GiB`, `12.0 MiB`, `512 bytes`.
+pub fn human(bytes: u64) -> String {
+    const UNITS: [&str; 5] = ["KiB", "MiB", "GiB", "TiB", "PiB"];
+    if bytes < 1024 {
+        return format!("{bytes} bytes");
+    }
+    let mut v = bytes as f64 / 1024.0;
+    let mut unit = 0;
+    while v >= 1024.0 && unit + 1 < UNITS.len() {
+        v /= 1024.0;
+        unit += 1;
+    }
+    format!("{v:.1} {}", UNITS[unit])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn meminfo_is_parsed_in_kib() {
+        let text = "MemTotal:       24000000 kB\nMemFree:  100 kB\nMemAvailable:   2048 kB\n";
+        assert_eq!(parse_meminfo(text), Some(2048 * 1024));
+        assert_eq!(parse_meminfo("MemTotal: 5 kB\n"), None);
+        assert_eq!(parse_meminfo("MemAvailable: x kB\n"), None);
+    }
+
+    #[test]
+    fn sizes_parse_with_binary_suffixes() {
+        assert_eq!(parse_size("123"), Some(123));
+        assert_eq!(parse_size("64K"), Some(64 << 10));
+        assert_eq!(parse_size("512m"), Some(512 << 20));
+        assert_eq!(parse_size("8GiB"), Some(8 << 30));
+        assert_eq!(parse_size("2 GB"), Some(2 << 30));
+        assert_eq!(parse_size("1T"), Some(1 << 40));
+        for bad in [
+            "",
+            "G",
+            "-1",
+            "1.5G",
+            "12Q",
+            "99999999999999999999",
+            "16777216T",
+        ] {
+            assert_eq!(parse_size(bad), None, "{bad:?}");
+        }
+    }
+
+    #[test]
+    fn check_names_what_was_needed_and_what_there_was() {
+        let b = MemoryBudget::given(1 << 20);
+        assert!(b.check(|| "x".into(), 1 << 20).is_ok());
+        let e = b
+            .check(|| "a 1000x1000 image".into(), image_bytes(1000, 1000))
+            .unwrap_err();
+        assert_eq!(e.needed, 96_000_000);
+        let msg = e.to_string();
+        assert!(msg.contains("a 1000x1000 image"), "{msg}");
+        assert!(msg.contains("91.6 MiB") && msg.contains("1.0 MiB"), "{msg}");
+        assert_eq!(b.less(2 << 20).bytes, 0);
+    }
+
+    #[test]
+    fn human_sizes() {
+        assert_eq!(human(512), "512 bytes");
+        assert_eq!(human(1536), "1.5 KiB");
+        assert_eq!(human(3 << 30), "3.0 GiB");
+    }
+}
