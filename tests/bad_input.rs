@@ -340,6 +340,23 @@ fn infinite_positions() {
 }
 
 #[test]
+fn vertex_far_beyond_the_rest() {
+    // Found by tests/fuzz.rs: one finite but huge coordinate framed the
+    // automatic camera at infinity and rendered the sky alone.
+    let c = Case::new();
+    let pos = [
+        [0.0, 0.0, 0.0],
+        [1.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0],
+        [1e30, 0.0, 0.0],
+        [1e30, 1.0, 0.0],
+        [1e30, 0.0, 1.0],
+    ];
+    let p = c.write_json("far.gltf", &positions_doc(&pos, &[0, 1, 2, 3, 4, 5]));
+    c.expect_failure(&p, &["far.gltf"], &["bounds", "too far to trace"]);
+}
+
+#[test]
 fn some_nan_triangles_are_dropped_with_a_warning() {
     // Not an error: the good triangle renders, the bad one is counted.
     let c = Case::new();

@@ -1153,7 +1153,8 @@ fn explicit_camera_in_synthetic_file() {
 }
 
 #[test]
-fn corrupted_files_never_panic() {
+fn every_truncation_of_a_glb_is_refused() {
+    // Random corruption of this and 22 other sample models is tests/fuzz.rs.
     let t = Tmp::new();
     let glb = std::fs::read(sample("Box/glTF-Binary/Box.glb")).unwrap();
     let p = t.path("c.glb");
@@ -1167,23 +1168,4 @@ fn corrupted_files_never_panic() {
     }
     // The header's length no longer matches, so every cut is refused.
     assert_eq!(truncated_ok, 0, "truncated files loaded");
-    // Deterministic random byte corruption (xorshift), several bytes at a time.
-    let mut state = 0x9E37_79B9_7F4A_7C15u64;
-    let mut next = move || {
-        state ^= state << 13;
-        state ^= state >> 7;
-        state ^= state << 17;
-        state
-    };
-    for _ in 0..1500 {
-        let mut bytes = glb.clone();
-        for _ in 0..1 + next() % 4 {
-            let at = (next() % bytes.len() as u64) as usize;
-            bytes[at] = next() as u8;
-        }
-        std::fs::write(&p, &bytes).unwrap();
-        if let Ok(s) = load_path(&p, &LoadOptions::default()) {
-            assert!(s.triangle_count() > 0);
-        }
-    }
 }

@@ -45,6 +45,11 @@ const IMPLEMENTED: &[&str] = &[
 /// far below the 2³² vertex indices and 2³¹ BVH node indices. With a memory
 /// budget the budget usually refuses a scene long before this.
 const MAX_TRIANGLES: usize = 200_000_000;
+/// The largest extent of a scene's bounds. Squared distances and BVH surface
+/// areas (up to 6·extent²) must stay finite in f32 (3.4·10³⁸): 10¹⁸ keeps them
+/// below 10³⁷. In metres that is a hundred light-years; anything larger is a
+/// corrupt vertex, which would otherwise frame the camera at infinity.
+const MAX_EXTENT: f32 = 1e18;
 /// An accessor without a bufferView is all zeros; nothing in the file bounds its
 /// count, so cap what a tiny file can make us allocate.
 const MAX_ZERO_FILLED: usize = 1 << 24;
@@ -1195,6 +1200,15 @@ impl<'a> Loader<'a> {
             SceneError::Empty { .. } => SceneError::Empty { dropped },
             e => e,
         })?;
+        let b = self.scene.bounds();
+        let extent = (b.max - b.min).max_element();
+        if !(extent <= MAX_EXTENT && (b.min + b.max).is_finite()) {
+            return Err(SceneError::Invalid(format!(
+                "the scene's bounds ({:?} to {:?}) span more than {MAX_EXTENT:e} units, too far to trace in f32",
+                b.min.to_array(),
+                b.max.to_array()
+            )));
+        }
         self.scene.camera = match self.pick_camera(&camera_nodes)? {
             Some(cam) => cam,
             None => {
