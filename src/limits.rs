@@ -19,20 +19,60 @@
 /// bytes, at most 2 × 12). 48 + 48 = 96 is the larger of the two phases.
 pub const BYTES_PER_PIXEL: u64 = 96;
 
-/// Bytes per triangle while loading and preparing a scene, at the peak:
-/// loading holds the index accessor as f64 (3 × 8 = 24) and as u32 (12), the
-/// decoded primitive's triangles (12), the scene's indices and material (16)
-/// and the copy made when degenerate triangles are dropped (16): 80, rounded
-/// up to 96. Preparing adds the corner copy (36), the BVH builder's primitive
-/// references (28), up to 2N nodes of 32 bytes, built in per-subtree vectors
-/// and then flattened (2 × 64), the leaf-ordered corners (36), the triangle
-/// order (4) and normals (12): 244, rounded up to 256.
-pub const BYTES_PER_TRIANGLE: u64 = 96 + 256;
+/// Bytes per triangle of the scene itself, alive from loading to the end of
+/// the render: indices and material (16), and the copy made when degenerate
+/// triangles are dropped (16).
+pub const SCENE_BYTES_PER_TRIANGLE: u64 = 32;
 
-/// Bytes per vertex while loading: the decoded accessors as f64 (position 24,
-/// two UV sets 32, colour 32), their f32 forms (12 + 16 + 16) and the scene's
-/// copy of all four (44): 176, rounded up to 192.
-pub const BYTES_PER_VERTEX: u64 = 192;
+/// Bytes per vertex of the scene itself: position, two UV sets and colour in
+/// f32 (12 + 8 + 8 + 16 = 44), rounded up to 48.
+pub const SCENE_BYTES_PER_VERTEX: u64 = 48;
+
+/// Bytes per triangle of the loader's decoded primitives, freed when loading
+/// ends: the index accessor as f64 (3 × 8 = 24) and as u32 (12), and the
+/// primitive's triangles (12).
+pub const DECODE_BYTES_PER_TRIANGLE: u64 = 48;
+
+/// Bytes per vertex of the loader's decoded primitives: the accessors as f64
+/// (position 24, two UV sets 32, colour 32) and as f32 (12 + 16 + 16): 132,
+/// rounded up to 144.
+pub const DECODE_BYTES_PER_VERTEX: u64 = 144;
+
+/// Bytes per triangle of preparing and rendering, after loading: the corner
+/// copy (36), the BVH builder's primitive references (28), up to 2N nodes of
+/// 32 bytes, built in per-subtree vectors and then flattened (2 × 64), the
+/// leaf-ordered corners (36), the triangle order (4) and normals (12): 244,
+/// rounded up to 256.
+pub const PREPARE_BYTES_PER_TRIANGLE: u64 = 256;
+
+/// The memory a scene takes, counted while it is loaded: the scene's arrays
+/// and textures stay to the end, and on top of them comes the larger of the
+/// loader's decoded primitives (freed when loading ends) and the BVH and
+/// per-triangle data that preparing builds after that.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct SceneEstimate {
+    /// Triangles and vertices in the flattened scene (every instance counted).
+    pub triangles: u64,
+    pub vertices: u64,
+    /// Triangles and vertices the loader decodes (each mesh once).
+    pub decoded_triangles: u64,
+    pub decoded_vertices: u64,
+    /// Peak bytes of decoding the textures ([`texture_bytes`]).
+    pub texture_bytes: u64,
+}
+
+impl SceneEstimate {
+    pub fn bytes(&self) -> u64 {
+        let m = |n: u64, per: u64| n.saturating_mul(per);
+        let scene = m(self.triangles, SCENE_BYTES_PER_TRIANGLE)
+            .saturating_add(m(self.vertices, SCENE_BYTES_PER_VERTEX))
+            .saturating_add(self.texture_bytes);
+        let decode = m(self.decoded_triangles, DECODE_BYTES_PER_TRIANGLE)
+            .saturating_add(m(self.decoded_vertices, DECODE_BYTES_PER_VERTEX));
+        let prepare = m(self.triangles, PREPARE_BYTES_PER_TRIANGLE);
+        scene.saturating_add(decode.max(prepare))
+    }
+}
 
 /// Bytes per texel of a texture: the decoder's output (at most RGBA f32, 16),
 /// its 8-bit RGBA conversion (4), the linear RGBA f32 image (16) and the
@@ -139,13 +179,6 @@ pub fn image_bytes(width: u32, height: u32) -> u64 {
     u64::from(width) * u64::from(height) * BYTES_PER_PIXEL
 }
 
-/// Peak bytes of loading and preparing `triangles` triangles over `vertices` vertices.
-pub fn scene_bytes(triangles: u64, vertices: u64) -> u64 {
-    triangles
-        .saturating_mul(BYTES_PER_TRIANGLE)
-        .saturating_add(vertices.saturating_mul(BYTES_PER_VERTEX))
-}
-
 /// Peak bytes of decoding a `width × height` texture ([`BYTES_PER_TEXEL`]).
 pub fn texture_bytes(width: u32, height: u32) -> u64 {
     u64::from(width) * u64::from(height) * BYTES_PER_TEXEL
@@ -248,6 +281,28 @@ mod tests {
         assert!(msg.contains("a 1000x1000 image"), "{msg}");
         assert!(msg.contains("91.6 MiB") && msg.contains("1.0 MiB"), "{msg}");
         assert_eq!(b.less(2 << 20).bytes, 0);
+    }
+
+    #[test]
+    fn scene_estimate_takes_the_larger_of_decoding_and_preparing() {
+        let decoding = SceneEstimate {
+            triangles: 10,
+            vertices: 0,
+            decoded_triangles: 100,
+            decoded_vertices: 0,
+            texture_bytes: 7,
+        };
+        assert_eq!(decoding.bytes(), 10 * 32 + 7 + 100 * 48);
+        let preparing = SceneEstimate {
+            decoded_triangles: 10,
+            ..decoding
+        };
+        assert_eq!(preparing.bytes(), 10 * 32 + 7 + 10 * 256);
+        let huge = SceneEstimate {
+            triangles: u64::MAX,
+            ..decoding
+        };
+        assert_eq!(huge.bytes(), u64::MAX, "saturates");
     }
 
     #[test]

@@ -653,8 +653,8 @@ fn render_larger_than_free_memory_is_refused_before_loading() {
 #[test]
 fn scene_larger_than_free_memory_is_refused_while_loading() {
     let c = Case::new();
-    // 64 triangles: 64 × 352 + 192 × 192 bytes ≈ 58 KiB, against the 16 KiB
-    // budget less the 8 × 8 image's 6 KiB.
+    // 64 triangles over 192 vertices: 64 × 48 + 192 × 144 bytes = 30 KiB to
+    // decode (see limits.rs), against the 16 KiB budget less the 8 × 8 image's 6 KiB.
     let mut pos = Vec::new();
     for i in 0..64 {
         let x = i as f32;

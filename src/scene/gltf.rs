@@ -40,8 +40,8 @@ const IMPLEMENTED: &[&str] = &[
 ];
 
 /// Refuse scenes whose flattened size would exhaust memory long before rendering:
-/// at [`crate::limits::BYTES_PER_TRIANGLE`] (352) bytes each, 2·10⁸ triangles
-/// need 70 GiB, more than any machine this project runs on, and the count stays
+/// at 288 bytes each ([`crate::limits::SCENE_BYTES_PER_TRIANGLE`] and
+/// [`crate::limits::PREPARE_BYTES_PER_TRIANGLE`]), 2·10⁸ triangles need 54 GiB, more than any machine this project runs on, and the count stays
 /// far below the 2³² vertex indices and 2³¹ BVH node indices. With a memory
 /// budget the budget usually refuses a scene long before this.
 const MAX_TRIANGLES: usize = 200_000_000;
@@ -208,11 +208,9 @@ struct Loader<'a> {
     morph_meshes: usize,
     skinned_nodes: usize,
     texcoord_clamped: usize,
-    /// Triangles and vertices decoded or emitted so far, and texture bytes,
-    /// all counted against `opts.memory_budget` before they are allocated.
-    reserved_tris: u64,
-    reserved_verts: u64,
-    reserved_texture_bytes: u64,
+    /// What was decoded or emitted so far, counted against the triangle limit
+    /// and `opts.memory_budget` before it is allocated.
+    reserved: crate::limits::SceneEstimate,
 }
 
 impl<'a> Loader<'a> {
@@ -238,9 +236,7 @@ impl<'a> Loader<'a> {
             morph_meshes: 0,
             skinned_nodes: 0,
             texcoord_clamped: 0,
-            reserved_tris: 0,
-            reserved_verts: 0,
-            reserved_texture_bytes: 0,
+            reserved: crate::limits::SceneEstimate::default(),
         };
         for (i, buf) in root.buffers.iter().enumerate() {
             let what = format!("buffer {i}");
@@ -350,39 +346,38 @@ impl<'a> Loader<'a> {
 
     // ---------------------------------------------------------------- limits
 
-    /// Counts `tris` triangles, `verts` vertices and `texture_bytes` more against
-    /// the triangle limit and the memory budget, before they are allocated.
-    fn reserve(&mut self, tris: u64, verts: u64, texture_bytes: u64) -> Result<(), SceneError> {
-        self.reserved_tris = self.reserved_tris.saturating_add(tris);
-        self.reserved_verts = self.reserved_verts.saturating_add(verts);
-        self.reserved_texture_bytes = self.reserved_texture_bytes.saturating_add(texture_bytes);
-        if self.reserved_tris > MAX_TRIANGLES as u64 {
+    /// Adds `more` to what the scene needs and checks the triangle limit and
+    /// the memory budget, before the caller allocates it.
+    fn reserve(&mut self, more: crate::limits::SceneEstimate) -> Result<(), SceneError> {
+        let r = &mut self.reserved;
+        r.triangles = r.triangles.saturating_add(more.triangles);
+        r.vertices = r.vertices.saturating_add(more.vertices);
+        r.decoded_triangles = r.decoded_triangles.saturating_add(more.decoded_triangles);
+        r.decoded_vertices = r.decoded_vertices.saturating_add(more.decoded_vertices);
+        r.texture_bytes = r.texture_bytes.saturating_add(more.texture_bytes);
+        let r = *r;
+        let tris = r.triangles.max(r.decoded_triangles);
+        if tris > MAX_TRIANGLES as u64 {
             return Err(gltf_err(format!(
-                "the scene has at least {} triangles, more than the {MAX_TRIANGLES} hemi accepts",
-                self.reserved_tris
+                "the scene has at least {tris} triangles, more than the {MAX_TRIANGLES} hemi accepts"
             )));
         }
         if let Some(budget) = self.opts.memory_budget {
-            let needed = crate::limits::scene_bytes(self.reserved_tris, self.reserved_verts)
-                .saturating_add(self.reserved_texture_bytes);
-            let (t, v, x) = (
-                self.reserved_tris,
-                self.reserved_verts,
-                self.reserved_texture_bytes,
-            );
             budget.check(
                 || {
                     let mut what = format!(
-                        "the scene (at least {t} triangles and {v} vertices, {} and {} bytes each",
-                        crate::limits::BYTES_PER_TRIANGLE,
-                        crate::limits::BYTES_PER_VERTEX
+                        "the scene (at least {tris} triangles over {} vertices",
+                        r.vertices.max(r.decoded_vertices)
                     );
-                    if x > 0 {
-                        what += &format!(", and {} of textures", crate::limits::human(x));
+                    if r.texture_bytes > 0 {
+                        what += &format!(
+                            ", and {} to decode its textures",
+                            crate::limits::human(r.texture_bytes)
+                        );
                     }
                     what + ")"
                 },
-                needed,
+                r.bytes(),
             )?;
         }
         Ok(())
@@ -662,7 +657,11 @@ impl<'a> Loader<'a> {
                 Mode::TriangleStrip | Mode::TriangleFan => corners.saturating_sub(2),
                 _ => corners / 3,
             };
-            self.reserve(tris, verts, 0)?;
+            self.reserve(crate::limits::SceneEstimate {
+                decoded_triangles: tris,
+                decoded_vertices: verts,
+                ..Default::default()
+            })?;
             let positions = self.read_attr::<3>(pos, &format!("{ctx} POSITION"), false)?;
             let n = positions.len();
             let n32 = u32::try_from(n)
@@ -749,7 +748,11 @@ impl<'a> Loader<'a> {
         // A mirroring transform turns counter-clockwise triangles clockwise.
         let flip = Mat3::from_mat4(world).determinant() < 0.0;
         for p in prims.iter() {
-            self.reserve(p.tris.len() as u64, p.positions.len() as u64, 0)?;
+            self.reserve(crate::limits::SceneEstimate {
+                triangles: p.tris.len() as u64,
+                vertices: p.positions.len() as u64,
+                ..Default::default()
+            })?;
             let mat = self.material(p.material)?;
             let base = self.scene.positions.len();
             let base32 = base
@@ -1066,8 +1069,7 @@ impl<'a> Loader<'a> {
         let (w, h) = reader.into_dimensions().map_err(not_image)?;
         let need = crate::limits::texture_bytes(w, h);
         if let Some(budget) = self.opts.memory_budget {
-            let spent = crate::limits::scene_bytes(self.reserved_tris, self.reserved_verts)
-                .saturating_add(self.reserved_texture_bytes);
+            let spent = self.reserved.bytes();
             budget.less(spent).check(
                 || {
                     format!(
@@ -1078,7 +1080,10 @@ impl<'a> Loader<'a> {
                 need,
             )?;
         }
-        self.reserve(0, 0, need)?;
+        self.reserve(crate::limits::SceneEstimate {
+            texture_bytes: need,
+            ..Default::default()
+        })?;
         let decoded = image::ImageReader::new(std::io::Cursor::new(&bytes))
             .with_guessed_format()
             .map_err(|e| gltf_err(format!("{what} is not a readable image: {e}")))?
