@@ -19,6 +19,8 @@ use crate::lights::{LightList, LightPick};
 use crate::scene::Scene;
 use glam::Vec3;
 use serde::Serialize;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 /// The crate version and the commit it was built from.
@@ -97,6 +99,35 @@ pub struct RenderSettings {
     pub device: Option<String>,
     /// Vulkan traversal.
     pub accel: Accel,
+    /// Set from outside (a signal, a UI) to stop the render early.
+    pub cancel: Cancel,
+}
+
+/// A backend-neutral request to stop a render early. Backends check it between
+/// units of work (the CPU between tiles and passes; a GPU backend between
+/// dispatches) and keep only whole passes, so the image they return holds the
+/// same number of samples in every pixel. Clones share one flag.
+#[derive(Clone, Debug, Default)]
+pub struct Cancel(Arc<AtomicBool>);
+
+impl Cancel {
+    pub fn new() -> Cancel {
+        Cancel::default()
+    }
+
+    pub fn cancel(&self) {
+        self.0.store(true, Ordering::SeqCst);
+    }
+
+    #[inline]
+    pub fn is_cancelled(&self) -> bool {
+        self.0.load(Ordering::Relaxed)
+    }
+
+    /// The shared flag itself, for signal handlers that set it directly.
+    pub fn flag(&self) -> Arc<AtomicBool> {
+        Arc::clone(&self.0)
+    }
 }
 
 impl Default for RenderSettings {
@@ -115,6 +146,7 @@ impl Default for RenderSettings {
             threads: None,
             device: None,
             accel: Accel::Auto,
+            cancel: Cancel::default(),
         }
     }
 }
@@ -196,12 +228,41 @@ pub struct RenderReport {
 pub enum RenderError {
     #[error("{0}")]
     Settings(String),
-    #[error("Vulkan backend: {0}")]
-    Vulkan(String),
+    /// The render would not fit in host memory (checked before allocating).
+    #[error(transparent)]
+    Memory(#[from] crate::limits::MemoryError),
+    /// A GPU backend failed at run time: device lost, out of device memory, a
+    /// pipeline or shader that would not build. `cpu_fallback` says whether the
+    /// same settings can be rendered on the CPU instead; with `--backend auto`
+    /// the caller does so and says why (see [`RenderError::allows_cpu_fallback`]).
+    #[error("{backend} backend: {reason}")]
+    Device {
+        backend: &'static str,
+        reason: String,
+        cpu_fallback: bool,
+    },
+}
+
+impl RenderError {
+    /// Whether `--backend auto` may retry this render on the CPU.
+    pub fn allows_cpu_fallback(&self) -> bool {
+        matches!(
+            self,
+            RenderError::Device {
+                cpu_fallback: true,
+                ..
+            }
+        )
+    }
 }
 
 impl RenderSettings {
     pub fn validate(&self) -> Result<(), RenderError> {
+        // Pixel indices are u32 in the kernels (and 32-bit invocation ids on a
+        // GPU): 2^28 pixels (16384²) leaves them a factor 16 of headroom, and its
+        // sample buffers alone (96 bytes a pixel, see `limits`) are 24 GiB, all
+        // the memory of the machines this project targets. 2^15 per side allows
+        // panoramas of up to 32768 × 8192 within that count.
         const MAX_SIDE: u32 = 1 << 15;
         const MAX_PIXELS: u64 = 1 << 28;
         if self.width == 0 || self.height == 0 {
@@ -214,12 +275,20 @@ impl RenderSettings {
             || self.width as u64 * self.height as u64 > MAX_PIXELS
         {
             return Err(RenderError::Settings(format!(
-                "image size {}x{} is too large (at most {MAX_SIDE} per side and {MAX_PIXELS} pixels; the accumulator needs 48 bytes per pixel)",
-                self.width, self.height
+                "image size {}x{} is too large: its sample buffers would need {} ({} bytes per pixel); the limit is {MAX_SIDE} pixels per side and {MAX_PIXELS} pixels in all",
+                self.width,
+                self.height,
+                crate::limits::human(crate::limits::image_bytes(self.width, self.height)),
+                crate::limits::BYTES_PER_PIXEL,
             )));
         }
         if self.spp == 0 {
             return Err(RenderError::Settings("--spp must be at least 1".into()));
+        }
+        if self.threads == Some(0) {
+            return Err(RenderError::Settings(
+                "--threads must be at least 1 (leave it out to use every core)".into(),
+            ));
         }
         if self.max_depth == 0 {
             return Err(RenderError::Settings(
@@ -296,7 +365,11 @@ pub fn render(
     let run = match settings.backend {
         Backend::Cpu => render_cpu(ps, settings, &params, &mut acc, progress)?,
         Backend::Vulkan => render_vulkan(ps, settings, &params, &mut acc, progress, &mut warnings)
-            .map_err(|e| RenderError::Vulkan(e.to_string()))?,
+            .map_err(|e| RenderError::Device {
+                backend: "Vulkan",
+                reason: e.to_string(),
+                cpu_fallback: true,
+            })?,
         Backend::Auto if settings.device.is_none() && only_cpu_vulkan_devices() => {
             warnings.push(
                 "--backend auto: using the CPU: the only Vulkan devices are CPU implementations (lavapipe), slower than the native CPU path here (BENCHMARKS.md); --backend vulkan or --device uses them anyway".into(),
@@ -378,13 +451,21 @@ fn render_cpu(
     let pool = {
         let mut b = rayon::ThreadPoolBuilder::new();
         if let Some(t) = settings.threads {
-            b = b.num_threads(t.max(1));
+            b = b.num_threads(t);
         }
         b.build()
             .map_err(|e| RenderError::Settings(format!("cannot start worker threads: {e}")))?
     };
     let (stats, reason) = pool.install(|| {
-        crate::cpu::render::render(ps, params, acc, settings.spp, settings.time_limit, progress)
+        crate::cpu::render::render(
+            ps,
+            params,
+            acc,
+            settings.spp,
+            settings.time_limit,
+            &settings.cancel,
+            progress,
+        )
     });
     Ok(BackendRun {
         backend: "cpu",
@@ -422,7 +503,7 @@ fn render_vulkan(
     let mut r = VulkanRenderer::new(&ctx, ps, ray_query)?;
     let accel_report = r.accel_report();
     r.times.context = context_seconds;
-    let (stats, reason) = r.render(ps, params, acc, settings.spp, settings.time_limit, progress)?;
+    let (stats, reason) = r.render(ps, params, acc, settings, progress)?;
     let (device, driver, float64, times) = (
         ctx.info.name.clone(),
         ctx.info.driver.clone(),

@@ -105,14 +105,7 @@ fn gpu_render_with(
     let mut r = VulkanRenderer::new(ctx, ps, ray_query).expect("upload");
     let mut acc = Accumulator::new(s.width, s.height);
     let (stats, _) = r
-        .render(
-            ps,
-            &kernel_params(ps, s),
-            &mut acc,
-            s.spp,
-            None,
-            &mut NoProgress,
-        )
+        .render(ps, &kernel_params(ps, s), &mut acc, s, &mut NoProgress)
         .expect("render");
     assert_eq!(stats.nonfinite_samples, 0);
     acc

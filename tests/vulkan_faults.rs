@@ -49,8 +49,11 @@ fn try_render(ps: &PreparedScene) -> Result<(), hemi::vk::VkError> {
             sky: None,
         };
         let mut acc = Accumulator::new(16, 16);
-        r.render(ps, &kp, &mut acc, 4, None, &mut NoProgress)
-            .map(|_| ())
+        let s = hemi::render::RenderSettings {
+            spp: 4,
+            ..Default::default()
+        };
+        r.render(ps, &kp, &mut acc, &s, &mut NoProgress).map(|_| ())
     })();
     drop(ctx);
     let messages = log.messages();

@@ -17,12 +17,12 @@ use crate::bvh::Bvh;
 use crate::cpu::kernel::{Estimator, KernelParams, RayCounts};
 use crate::gpu_abi::*;
 use crate::lights::{LightList, LightPick};
-use crate::render::{PreparedScene, Progress, StopReason};
+use crate::render::{PreparedScene, Progress, RenderSettings, StopReason};
 use crate::scene::texture::WrapMode;
 use crate::scene::Scene;
 use ash::vk;
 use std::sync::Arc;
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
 /// Target length of one dispatch: short enough that a desktop GPU never
 /// stalls its display for long, long enough to amortise the readback.
@@ -633,16 +633,17 @@ impl VulkanRenderer {
         Ok(bytemuck::pod_collect_to_vec(&debug.mapped()?[..n * 4]))
     }
 
-    /// Progressive render into `acc` until `target_spp`, the time limit or a stop request.
+    /// Progressive render into `acc` until `s.spp`, `s.time_limit` or a stop
+    /// request (`s.cancel` or `progress`).
     pub fn render(
         &mut self,
         ps: &PreparedScene,
         kp: &KernelParams,
         acc: &mut Accumulator,
-        target_spp: u32,
-        time_limit: Option<Duration>,
+        s: &RenderSettings,
         progress: &mut dyn Progress,
     ) -> Result<(GpuRenderStats, StopReason), VkError> {
+        let (target_spp, time_limit, cancel) = (s.spp, s.time_limit, &s.cancel);
         let start = Instant::now();
         let params = self.gpu_params(ps, kp);
         let mut stats = GpuRenderStats::default();
@@ -654,7 +655,9 @@ impl VulkanRenderer {
             if time_limit.is_some_and(|l| start.elapsed() >= l) {
                 break StopReason::TimeLimit;
             }
-            if progress.should_stop() {
+            // Checked between dispatches: every finished dispatch covers every
+            // pixel, so a cancelled image holds the same count everywhere.
+            if progress.should_stop() || cancel.is_cancelled() {
                 break StopReason::Interrupted;
             }
             let s0 = acc.spp;
