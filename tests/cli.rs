@@ -136,9 +136,18 @@ fn bad_scenes_and_flags_fail_cleanly_without_output() {
         ]),
         &["too large"],
     );
+    // A Vulkan device that is asked for and not there: tests/vulkan_faults.rs.
     assert_clean_failure(
-        &hemi(&["render", "--backend", "vulkan", "-o", &out]),
-        &["Vulkan"],
+        &hemi(&[
+            "render",
+            "--backend",
+            "vulkan",
+            "--device",
+            "no-such-gpu",
+            "-o",
+            &out,
+        ]),
+        &["no-such-gpu"],
     );
     // clap rejects malformed numbers with its own exit code 2.
     let o = hemi(&["render", "--time-limit", "NaN", "-o", &out]);
