@@ -39,6 +39,8 @@ fn try_render(ps: &PreparedScene) -> Result<(), hemi::vk::VkError> {
     let log = ctx.validation_log();
     let result = (|| {
         let mut r = VulkanRenderer::new(&ctx, ps, false)?;
+        // One sample per dispatch: four submissions, whatever the timing.
+        r.max_batch = 1;
         let kp = KernelParams {
             width: 16,
             height: 16,

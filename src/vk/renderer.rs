@@ -91,6 +91,9 @@ pub struct VulkanRenderer {
     /// Caps the per-band sums below the device limit (tests use it to
     /// exercise banding on small images).
     pub band_bytes: Option<u64>,
+    /// Most samples per pixel in one dispatch ([`MAX_BATCH`] unless a test
+    /// needs a fixed number of submissions).
+    pub max_batch: u32,
     ctx: Arc<Context>,
 }
 
@@ -417,6 +420,7 @@ impl VulkanRenderer {
             vertex_colors: scene.features.vertex_colors,
             times,
             band_bytes: None,
+            max_batch: MAX_BATCH,
             ctx: ctx.clone(),
         })
     }
@@ -677,7 +681,8 @@ impl VulkanRenderer {
             stats.dispatches += 1;
             progress.update(acc.spp, target_spp, start.elapsed());
             let per_spp = t.elapsed().as_secs_f64() / (s1 - s0) as f64;
-            let mut next = (DISPATCH_SECONDS / per_spp.max(1e-9)).clamp(1.0, MAX_BATCH as f64);
+            let mut next =
+                (DISPATCH_SECONDS / per_spp.max(1e-9)).clamp(1.0, self.max_batch.max(1) as f64);
             if let Some(limit) = time_limit {
                 let left = limit.saturating_sub(start.elapsed()).as_secs_f64();
                 next = next.min((left / per_spp.max(1e-9)).max(1.0));
