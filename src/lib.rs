@@ -12,6 +12,7 @@
 
 pub mod accum;
 pub mod bvh;
+pub mod cli_io;
 pub mod cpu;
 pub mod geometry;
 pub mod gpu_abi;

@@ -246,7 +246,7 @@ fn cmd_render(a: RenderArgs) -> Result<ExitCode> {
     let interrupted = report.stop_reason == StopReason::Interrupted;
     if interrupted && acc.spp == 0 {
         if a.json {
-            println!("{}", serde_json::to_string_pretty(&report)?);
+            hemi::cli_io::out(&serde_json::to_string_pretty(&report)?);
         }
         eprintln!(
             "hemi: interrupted by {} before the first pass finished; nothing written",
@@ -259,7 +259,7 @@ fn cmd_render(a: RenderArgs) -> Result<ExitCode> {
         hemi::image_io::write_image(o, a.width, a.height, &pixels, a.exposure)?;
     }
     if a.json {
-        println!("{}", serde_json::to_string_pretty(&report)?);
+        hemi::cli_io::out(&serde_json::to_string_pretty(&report)?);
     } else if !interrupted {
         eprintln!(
             "hemi: {} spp in {:.2} s ({:.1} M rays/s, {} triangles, {} lights) -> {}",
@@ -299,14 +299,14 @@ fn cmd_info(json: bool) -> Result<ExitCode> {
     match hemi::vk::list_devices() {
         Ok(devs) => {
             if json {
-                println!("{}", serde_json::to_string_pretty(&devs)?);
+                hemi::cli_io::out(&serde_json::to_string_pretty(&devs)?);
                 return Ok(ExitCode::SUCCESS);
             }
             if devs.is_empty() {
-                println!("Vulkan loader found, but no devices");
+                hemi::cli_io::out("Vulkan loader found, but no devices");
             }
             for d in devs {
-                println!(
+                hemi::cli_io::out(&format!(
                     "[{}] {} ({}, Vulkan {}, driver {})\n    ray query: {}, acceleration structures: {}, largest storage buffer: {} MiB",
                     d.index,
                     d.name,
@@ -316,19 +316,19 @@ fn cmd_info(json: bool) -> Result<ExitCode> {
                     if d.ray_query { "yes" } else { "no" },
                     if d.acceleration_structure { "yes" } else { "no" },
                     d.max_storage_buffer_range >> 20
-                );
+                ));
                 if let Some(l) = &d.acceleration_structure_limits {
-                    println!(
+                    hemi::cli_io::out(&format!(
                         "    acceleration structure limits: {} primitives, {} geometries, {} instances per structure; scratch alignment {} bytes",
                         l.max_primitive_count, l.max_geometry_count, l.max_instance_count, l.min_scratch_offset_alignment
-                    );
+                    ));
                 }
             }
             Ok(ExitCode::SUCCESS)
         }
         Err(hemi::vk::VkError::NoLoader(msg)) => {
             if json {
-                println!("[]");
+                hemi::cli_io::out("[]");
             }
             eprintln!(
                 "hemi: no Vulkan loader was found ({msg}); only the CPU backend is available"

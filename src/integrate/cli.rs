@@ -33,14 +33,14 @@ pub fn run(args: &IntegrateArgs) -> anyhow::Result<()> {
     };
     let rep = report::build(&cfg);
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&rep)?);
+        crate::cli_io::out(&serde_json::to_string_pretty(&rep)?);
     } else {
-        print!("{}", report::format_table(&rep));
+        crate::cli_io::out(report::format_table(&rep).trim_end_matches('\n'));
     }
     if let Some(path) = &args.plot {
         report::write_plot(&rep, path)?;
         if !args.json {
-            println!("plot written to {}", path.display());
+            crate::cli_io::out(&format!("plot written to {}", path.display()));
         }
     }
     Ok(())
