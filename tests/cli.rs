@@ -203,3 +203,19 @@ fn integrate_reproduces_the_reference_values() {
     assert!((eq3 - 3.12970).abs() < 5e-6, "{eq3}");
     assert!(!j["rows"].as_array().unwrap().is_empty());
 }
+
+#[test]
+fn a_closed_stdout_pipe_ends_quietly() {
+    // `hemi integrate --json | head -c 1`: the reader goes away mid-output.
+    let mut child = Command::new(env!("CARGO_BIN_EXE_hemi"))
+        .args(["integrate", "--json", "--runs", "20"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("spawn");
+    drop(child.stdout.take());
+    let out = child.wait_with_output().expect("wait");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(out.status.success(), "status {:?}: {err}", out.status);
+}
