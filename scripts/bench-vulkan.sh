@@ -41,15 +41,8 @@ for r in $(seq "$rounds"); do
   done
 done
 for r in $(seq "$rounds"); do
-  for b in "cpu" "vulkan --accel bvh"; do
-    # shellcheck disable=SC2086
-    run "ToyCar, sky 1,1,1" t --backend $b "$TOYCAR" --sky 1,1,1 --width 512 --height 512 --spp 4
-  done
-done
-# lavapipe's ray query on ToyCar is ~100× slower: a small image, 1 spp.
-for r in $(seq "$rounds"); do
   for b in "cpu" "vulkan --accel bvh" "vulkan --accel rayquery"; do
     # shellcheck disable=SC2086
-    run "ToyCar, sky 1,1,1" t --backend $b "$TOYCAR" --sky 1,1,1 --width 64 --height 64 --spp 1
+    run "ToyCar, sky 1,1,1" t --backend $b "$TOYCAR" --sky 1,1,1 --width 512 --height 512 --spp 4
   done
 done

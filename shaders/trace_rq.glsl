@@ -1,8 +1,9 @@
 // Twin of shaders/trace_bvh.glsl through GL_EXT_ray_query: the same
 // trace_closest/trace_occluded signatures over the hardware acceleration
 // structure (src/vk/accel.rs), so every line of shading is shared. The
-// primitive index is the scene's triangle index (one geometry, scene order),
-// and the barycentrics follow the same (b1, b2) convention as the BVH path.
+// structure holds the triangles in BVH leaf order, so tri_order maps the
+// primitive index to the scene's triangle; the barycentrics follow the same
+// (b1, b2) convention as the BVH path.
 #ifndef HEMI_TRACE_RQ_GLSL
 #define HEMI_TRACE_RQ_GLSL
 

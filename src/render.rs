@@ -75,7 +75,8 @@ pub enum Accel {
     Bvh,
     /// `VK_KHR_ray_query` over acceleration structures built on the device.
     Rayquery,
-    /// Ray query where the device has it, else the BVH.
+    /// Ray query where a hardware device has it, else the BVH (on lavapipe
+    /// the BVH is faster, see BENCHMARKS.md).
     Auto,
 }
 
@@ -498,7 +499,12 @@ fn render_vulkan(
     let ray_query = match settings.accel {
         Accel::Bvh => false,
         Accel::Rayquery => true,
-        Accel::Auto => ctx.accel.is_some(),
+        // Measured (BENCHMARKS.md): on lavapipe the software BVH is faster
+        // than ray query on a real model, so auto keeps ray query for
+        // hardware devices, where it is the fixed-function path.
+        Accel::Auto => {
+            ctx.accel.is_some() && ctx.info.device_type != ash::vk::PhysicalDeviceType::CPU
+        }
     };
     let mut r = VulkanRenderer::new(&ctx, ps, ray_query)?;
     let accel_report = r.accel_report();

@@ -1,10 +1,12 @@
 //! Hardware acceleration structures for the ray query path.
 //!
 //! The scene is already flattened into world space, so there is one
-//! bottom-level structure holding every triangle (one geometry, indexed, in the
-//! scene's triangle order so that `rayQueryGetIntersectionPrimitiveIndexEXT`
-//! is the scene's triangle index, the same index the software BVH returns) and
-//! one top-level structure with a single identity instance.
+//! bottom-level structure holding every triangle (one geometry, indexed) and
+//! one top-level structure with a single identity instance. The triangles go
+//! in in the CPU BVH's leaf order, which is spatially coherent: lavapipe's
+//! builder traces 35× slower when given ToyCar's own triangle order. The
+//! shader maps `rayQueryGetIntersectionPrimitiveIndexEXT` back to the scene's
+//! triangle through `tri_order`, the same index the software BVH returns.
 //!
 //! Build choices, on purpose:
 //! * `OPAQUE` geometry: hemi has no alpha testing, so no any-hit work is ever
@@ -118,14 +120,9 @@ fn build(
     primitive_count: u32,
 ) -> Result<AccelStruct, VkError> {
     let a = support(ctx)?;
-    let flags = match std::env::var("HEMI_AS_FLAGS").as_deref() {
-        Ok("fastbuild") => vk::BuildAccelerationStructureFlagsKHR::PREFER_FAST_BUILD,
-        Ok("none") => vk::BuildAccelerationStructureFlagsKHR::empty(),
-        _ => BUILD_FLAGS,
-    };
     let mut info = vk::AccelerationStructureBuildGeometryInfoKHR::default()
         .ty(ty)
-        .flags(flags)
+        .flags(BUILD_FLAGS)
         .mode(vk::BuildAccelerationStructureModeKHR::BUILD)
         .geometries(geometry);
     let mut sizes = vk::AccelerationStructureBuildSizesInfoKHR::default();
@@ -259,11 +256,7 @@ impl SceneAccel {
             triangle_count,
         )?;
         let before = blas.size;
-        let blas = if std::env::var_os("HEMI_NO_COMPACT").is_some() {
-            blas
-        } else {
-            compact(ctx, blas)?
-        };
+        let blas = compact(ctx, blas)?;
         let instances = Buffer::storage_with(
             ctx,
             &instance_bytes(blas.device_address()?),

@@ -361,6 +361,8 @@ impl VulkanRenderer {
             for b in [binding::NODES, binding::BVH_TRIS] {
                 put(b, storage(empty, "unused")?);
             }
+            // Ray query reports the primitive's index in the structure's
+            // input, which is in BVH leaf order (see accel.rs): this maps it back.
             put(
                 binding::TRI_ORDER,
                 storage(bytemuck::cast_slice(&ps.bvh.tri_order), "tri_order")?,
@@ -382,6 +384,9 @@ impl VulkanRenderer {
         let mut accel = None;
         if ray_query {
             let buf = |b: u32| by_binding[b as usize].as_ref().expect("uploaded above");
+            // The triangles in the CPU BVH's leaf order, spatially coherent:
+            // lavapipe's builder is 35× slower to trace when fed ToyCar's own
+            // order (BENCHMARKS.md); on other drivers it costs nothing.
             let leaf_order: Vec<[u32; 3]> = ps
                 .bvh
                 .tri_order
