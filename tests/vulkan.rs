@@ -553,6 +553,11 @@ fn ray_query_images_agree_with_cpu_images() {
             let cpu = common::render_acc(&ps, &cpu_settings);
             assert_images_agree(&format!("{name} (ray query)"), &gpu, &cpu);
         }
+        // And against the software-BVH path directly, another seed.
+        let ps = prepared(builtin::cornell_box());
+        let rq = gpu_render_with(ctx, &ps, &settings(48, 48, 128, 3), true);
+        let bvh = gpu_render_with(ctx, &ps, &settings(48, 48, 512, 4), false);
+        assert_images_agree("cornell, ray query vs software BVH", &rq, &bvh);
     });
 }
 
