@@ -30,15 +30,6 @@ fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
 
-fn files_in(dir: &Path) -> Vec<String> {
-    let mut v: Vec<String> = std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .collect();
-    v.sort();
-    v
-}
-
 /// Exit status `code`, exactly one line on stderr, an `hemi: error:` line
 /// containing every needle (case-insensitive), and no sign of a panic.
 fn assert_one_line_error(o: &Output, code: i32, needles: &[&str]) {
@@ -124,9 +115,9 @@ impl Case {
     /// The scene folder holds only `expected`; the output folder nothing.
     fn assert_nothing_written(&self, expected: &[&str]) {
         assert!(
-            files_in(&self.out_dir).is_empty(),
+            common::files_in(&self.out_dir).is_empty(),
             "output folder: {:?}",
-            files_in(&self.out_dir)
+            common::files_in(&self.out_dir)
         );
         let mut want: Vec<String> = expected.iter().map(|s| s.to_string()).collect();
         want.sort();
@@ -374,7 +365,7 @@ fn some_nan_triangles_are_dropped_with_a_warning() {
         "{}",
         stderr(&o)
     );
-    assert_eq!(files_in(&c.out_dir), vec!["x.exr", "x.png"]);
+    assert_eq!(common::files_in(&c.out_dir), vec!["x.exr", "x.png"]);
 }
 
 #[test]
@@ -559,7 +550,7 @@ fn escaping_case(uri: impl FnOnce(&Case) -> String) -> (Case, PathBuf) {
 
 fn assert_renders(c: &Case, o: &Output) {
     assert!(o.status.success(), "{}", stderr(o));
-    assert_eq!(files_in(&c.out_dir), vec!["x.exr", "x.png"]);
+    assert_eq!(common::files_in(&c.out_dir), vec!["x.exr", "x.png"]);
 }
 
 #[test]
@@ -827,7 +818,7 @@ fn output_path_is_a_folder_or_under_a_file() {
     std::fs::write(&file, b"x").unwrap();
     let under = file.join("x.png").display().to_string();
     assert_fast_failure(&under, &["x.png", "is not a folder"]);
-    assert_eq!(files_in(&c.out_dir), vec!["d.png", "f"]);
+    assert_eq!(common::files_in(&c.out_dir), vec!["d.png", "f"]);
 }
 
 /// A tmpfs mounted on a fresh folder, unmounted on drop. `None` (with the
@@ -876,7 +867,7 @@ fn unwritable_output_folder() {
     };
     let out = fs.path().join("x.png").display().to_string();
     assert_fast_failure(&out, &["x.png", "cannot write in", "read-only"]);
-    assert!(files_in(fs.path()).is_empty());
+    assert!(common::files_in(fs.path()).is_empty());
 }
 
 /// A failure after rendering: progress lines may precede the one error line.
@@ -921,7 +912,11 @@ fn full_disk_leaves_no_partial_file() {
         &[],
     );
     assert_error_after_render(&o, &["x.pfm", "write failed", "no space left"]);
-    assert_eq!(files_in(fs.path()), vec!["x.pfm"], "no temp file left");
+    assert_eq!(
+        common::files_in(fs.path()),
+        vec!["x.pfm"],
+        "no temp file left"
+    );
     assert_eq!(std::fs::read(&target).unwrap(), b"old image");
 
     // One image that fits and one that does not: the first is complete, the
@@ -935,7 +930,7 @@ fn full_disk_leaves_no_partial_file() {
         &[],
     );
     assert_error_after_render(&o, &["x.pfm", "no space left"]);
-    assert_eq!(files_in(fs.path()), vec!["small.png"]);
+    assert_eq!(common::files_in(fs.path()), vec!["small.png"]);
     let png = image::open(&small).expect("the PNG that fitted is complete");
     assert_eq!((png.width(), png.height()), (128, 128));
 }

@@ -1,6 +1,8 @@
 //! The `hemi` binary end to end: outputs, JSON, and clean failures (a non-zero
 //! exit, one message naming the file and the problem, no panic, no output file).
 
+mod common;
+
 use std::path::Path;
 use std::process::{Command, Output};
 
@@ -28,15 +30,6 @@ fn assert_clean_failure(o: &Output, needles: &[&str]) {
     for n in needles {
         assert!(err.contains(n), "message should mention {n:?}: {err}");
     }
-}
-
-fn files_in(dir: &Path) -> Vec<String> {
-    let mut v: Vec<String> = std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .collect();
-    v.sort();
-    v
 }
 
 #[test]
@@ -72,7 +65,7 @@ fn renders_the_default_scene_to_every_format_with_a_json_report() {
     }
     // Only the four images: no temp files left behind.
     assert_eq!(
-        files_in(dir.path()),
+        common::files_in(dir.path()),
         vec!["c.exr", "c.hdr", "c.pfm", "c.png"]
     );
     #[cfg(unix)]
@@ -107,9 +100,9 @@ fn bad_output_paths_fail_before_rendering() {
     let o = hemi(&["render", "--spp", "1", "-o", &missing]);
     assert_clean_failure(&o, &["x.png", "does not exist"]);
     assert!(
-        files_in(dir.path()).is_empty(),
+        common::files_in(dir.path()).is_empty(),
         "{:?}",
-        files_in(dir.path())
+        common::files_in(dir.path())
     );
 }
 
@@ -155,9 +148,11 @@ fn bad_scenes_and_flags_fail_cleanly_without_output() {
     let o = hemi(&["render", "--sky", "1,-2,3", "-o", &out]);
     assert!(!o.status.success() && !stderr(&o).contains("panicked"));
     assert!(
-        files_in(dir.path()).iter().all(|f| f == "junk.gltf"),
+        common::files_in(dir.path())
+            .iter()
+            .all(|f| f == "junk.gltf"),
         "{:?}",
-        files_in(dir.path())
+        common::files_in(dir.path())
     );
 }
 

@@ -201,15 +201,6 @@ fn wait_with_timeout(child: &mut Child, limit: Duration) -> ExitStatus {
     }
 }
 
-fn files_in(dir: &Path) -> Vec<String> {
-    let mut v: Vec<String> = std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .collect();
-    v.sort();
-    v
-}
-
 fn spawn(args: &[&str]) -> Child {
     Command::new(env!("CARGO_BIN_EXE_hemi"))
         .args(args)
@@ -263,7 +254,7 @@ fn interrupt_a_render(sig: u32, name: &str) {
         "{line}"
     );
     // Complete images, and nothing else in the folder.
-    assert_eq!(files_in(dir.path()), vec!["a.pfm", "a.png"]);
+    assert_eq!(common::files_in(dir.path()), vec!["a.pfm", "a.png"]);
     let (w, h, px) = hemi::image_io::read_pfm(Path::new(&pfm)).unwrap();
     assert_eq!((w, h), (64, 48));
     assert!(px.iter().flatten().all(|v| v.is_finite() && *v >= 0.0));
@@ -332,7 +323,7 @@ fn signal_before_the_first_pass_writes_nothing() {
         err.contains("interrupted by SIGINT before the first pass finished; nothing written"),
         "{err}"
     );
-    assert!(files_in(Path::new(&b.out)).is_empty());
+    assert!(common::files_in(Path::new(&b.out)).is_empty());
     drop(b.dir);
 }
 
@@ -353,5 +344,5 @@ fn second_signal_exits_at_once() {
     std::io::Read::read_to_string(&mut b.child.stderr.take().unwrap(), &mut err).unwrap();
     assert_eq!(st.code(), Some(130), "{err}");
     assert!(!err.contains("panicked"), "{err}");
-    assert!(files_in(Path::new(&b.out)).is_empty());
+    assert!(common::files_in(Path::new(&b.out)).is_empty());
 }

@@ -98,3 +98,13 @@ pub fn mean_z(a: &Accumulator, b: &Accumulator) -> f64 {
     let (mb, sb) = b.image_mean();
     (ma - mb) / (sa * sa + sb * sb).sqrt()
 }
+
+/// The names in `dir`, sorted: to check that a failed command left nothing behind.
+pub fn files_in(dir: &std::path::Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    v.sort();
+    v
+}
