@@ -9,7 +9,8 @@ need_root() { if [ "$(id -u)" -ne 0 ]; then echo "sudo"; fi; }
 SUDO=$(need_root)
 
 PKGS=(libvulkan1 libvulkan-dev vulkan-tools vulkan-validationlayers
-      libshaderc-dev glslang-dev spirv-tools pkg-config)
+      libshaderc-dev glslang-dev spirv-tools pkg-config
+      g++)  # libstdc++ for linking the static glslang/shaderc archives
 MESA_MIN=24.1
 
 mesa_ok() {
