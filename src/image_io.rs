@@ -249,3 +249,30 @@ pub fn read_pfm(path: &Path) -> Result<(u32, u32, Vec<[f32; 3]>), OutputError> {
     }
     Ok((w, h, px))
 }
+
+/// Reads a linear RGB OpenEXR file (alpha, if any, dropped), top row first.
+pub fn read_exr(path: &Path) -> Result<(u32, u32, Vec<[f32; 3]>), OutputError> {
+    let reader = image::ImageReader::open(path)
+        .map_err(|e| err(path, e.to_string()))?
+        .with_guessed_format()
+        .map_err(|e| err(path, e.to_string()))?;
+    if reader.format() != Some(image::ImageFormat::OpenExr) {
+        return Err(err(path, "not an OpenEXR file"));
+    }
+    let img = reader
+        .decode()
+        .map_err(|e| err(path, format!("cannot decode: {e}")))?
+        .into_rgb32f();
+    let (w, h) = img.dimensions();
+    let px = img.pixels().map(|p| p.0).collect();
+    Ok((w, h, px))
+}
+
+/// Reads a linear float image: `.exr` or `.pfm`, by extension.
+pub fn read_linear(path: &Path) -> Result<(u32, u32, Vec<[f32; 3]>), OutputError> {
+    match Format::from_path(path)? {
+        Format::Exr => read_exr(path),
+        Format::Pfm => read_pfm(path),
+        _ => Err(err(path, "a linear reference must be .exr or .pfm")),
+    }
+}

@@ -17,6 +17,7 @@ pub mod geometry;
 pub mod image_io;
 pub mod integrate;
 pub mod lights;
+pub mod plot;
 pub mod render;
 pub mod sampling;
 pub mod scene;

@@ -65,6 +65,22 @@ pub enum Backend {
     Auto,
 }
 
+impl Backend {
+    /// The concrete backends (not `Auto`) this build can render with, in the
+    /// order `hemi bench` runs them. A backend joins the benchmark by being listed here.
+    pub fn available() -> Vec<Backend> {
+        vec![Backend::Cpu]
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Backend::Cpu => "cpu",
+            Backend::Vulkan => "vulkan",
+            Backend::Auto => "auto",
+        }
+    }
+}
+
 #[derive(Clone, Debug)]
 pub struct RenderSettings {
     pub width: u32,
@@ -129,6 +145,9 @@ pub struct Seconds {
     pub load: f64,
     pub bvh_build: f64,
     pub render: f64,
+    /// Copying the image from the device to host memory (0 for the CPU, whose
+    /// accumulator is host memory).
+    pub readback: f64,
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -288,6 +307,7 @@ pub fn render(
             load: 0.0,
             bvh_build: ps.bvh_seconds,
             render: stats.seconds,
+            readback: 0.0,
         },
         rays: RayReport {
             total: rays.total(),
@@ -308,7 +328,7 @@ pub fn render(
     Ok((acc, report))
 }
 
-fn cpu_name() -> String {
+pub fn cpu_name() -> String {
     std::fs::read_to_string("/proc/cpuinfo")
         .ok()
         .and_then(|s| {

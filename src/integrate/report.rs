@@ -666,92 +666,45 @@ pub fn format_table(rep: &Report) -> String {
     s
 }
 
-static FONT: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
-
-fn register_font() -> anyhow::Result<()> {
-    static ONCE: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
-    let ok = *ONCE.get_or_init(|| {
-        plotters::style::register_font("sans-serif", plotters::style::FontStyle::Normal, FONT)
-            .is_ok()
-    });
-    anyhow::ensure!(ok, "the bundled DejaVu Sans font could not be registered");
-    Ok(())
-}
-
 /// Draws mean |error| against n on log-log axes, one panel per function and
 /// one line per estimator configuration.
 pub fn write_plot(rep: &Report, path: &Path) -> anyhow::Result<()> {
+    use crate::plot::{loglog_panel, Axes, Series};
     use plotters::prelude::*;
-    register_font()?;
+    crate::plot::register_font()?;
     let root = BitMapBackend::new(path, (1600, 720)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| anyhow::anyhow!("{e}"))?;
     let panels = root.split_evenly((1, 2));
     for (area, name) in panels.iter().zip(["eq3", "eq5"]) {
-        let mut series: Vec<(String, Vec<(f64, f64)>)> = Vec::new();
+        let mut series: Vec<Series> = Vec::new();
         for r in rep
             .rows
             .iter()
             .filter(|r| r.function == name && r.mean_abs_error > 0.0)
         {
             let p = (r.n as f64, r.mean_abs_error);
-            match series.iter_mut().find(|(s, _)| *s == r.series) {
-                Some((_, pts)) => pts.push(p),
-                None => series.push((r.series.clone(), vec![p])),
+            match series.iter_mut().find(|s| s.label == r.series) {
+                Some(s) => s.points.push(p),
+                None => series.push(Series {
+                    label: r.series.clone(),
+                    points: vec![p],
+                    markers: true,
+                }),
             }
-        }
-        let all = series.iter().flat_map(|(_, p)| p.iter());
-        let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
-        for &(x, y) in all {
-            x0 = x0.min(x);
-            x1 = x1.max(x);
-            y0 = y0.min(y);
-            y1 = y1.max(y);
         }
         let title = if name == "eq3" {
             "Equation 3 on [-2.5, 2.5]"
         } else {
             "Equation 5 on [-2.5, 2.5]²"
         };
-        let mut chart = ChartBuilder::on(area)
-            .caption(title, ("sans-serif", 26))
-            .margin(14)
-            .x_label_area_size(48)
-            .y_label_area_size(78)
-            .build_cartesian_2d(
-                (x0 / 1.3..x1 * 1.3).log_scale(),
-                (y0 / 3.0..y1 * 3.0).log_scale(),
-            )
-            .map_err(|e| anyhow::anyhow!("{e}"))?;
-        chart
-            .configure_mesh()
-            .x_desc("n (samples)")
-            .y_desc("mean |error|")
-            .label_style(("sans-serif", 16))
-            .y_label_formatter(&|v| format!("{v:.0e}"))
-            .x_label_formatter(&|v| format!("{v:.0}"))
-            .draw()
-            .map_err(|e| anyhow::anyhow!("{e}"))?;
-        for (k, (label, pts)) in series.iter().enumerate() {
-            let color = Palette99::pick(k).to_rgba();
-            chart
-                .draw_series(LineSeries::new(pts.clone(), color.stroke_width(2)))
-                .map_err(|e| anyhow::anyhow!("{e}"))?
-                .label(label.as_str())
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
-                });
-            chart
-                .draw_series(pts.iter().map(|&p| Circle::new(p, 3, color.filled())))
-                .map_err(|e| anyhow::anyhow!("{e}"))?;
-        }
-        chart
-            .configure_series_labels()
-            .label_font(("sans-serif", 15))
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .position(SeriesLabelPosition::LowerLeft)
-            .draw()
-            .map_err(|e| anyhow::anyhow!("{e}"))?;
+        let axes = Axes {
+            title,
+            x_desc: "n (samples)",
+            y_desc: "mean |error|",
+            x_fmt: &|v| format!("{v:.0}"),
+            legend: SeriesLabelPosition::LowerLeft,
+        };
+        loglog_panel(area, &axes, &series)?;
     }
     root.present().map_err(|e| anyhow::anyhow!("{e}"))?;
     Ok(())
