@@ -5,69 +5,35 @@
 //! ```
 //!
 //! Scenes: a random soup of small triangles in the unit cube, and a
-//! tessellated sphere shell with the same triangle count (a closed mesh, more
-//! like real geometry). Rays start at random points inside the cube with
+//! tessellated sphere shell with the same triangle count (both from
+//! `hemi::bench::rays`). Rays start at random points inside the cube with
 //! uniformly random directions; occlusion rays go between two random points
 //! (finite `t_max`), like shadow rays. Throughput is over all rayon threads.
+//! `hemi bench` runs the same build benchmark and scene-derived ray sets.
 
 use glam::Vec3;
-use hemi::bvh::{BuildParams, Bvh};
+use hemi::bench::rays::{build_bench, soup, sphere};
+use hemi::bvh::BuildParams;
 use hemi::geometry::Ray;
 use hemi::sampling::rng::SeqRng;
 use rayon::prelude::*;
 use std::time::Instant;
 
-fn v3(r: &mut SeqRng) -> Vec3 {
-    Vec3::new(r.next_f32(), r.next_f32(), r.next_f32())
-}
-
-fn soup(n: usize) -> Vec<[Vec3; 3]> {
-    let mut r = SeqRng::new(1, 1);
-    // Edge length ~ (1/n)^(1/3)·2, so the soup has a few overlaps per cell.
-    let size = 2.0 * (1.0 / n as f32).cbrt();
-    (0..n)
-        .map(|_| {
-            let c = v3(&mut r);
-            let mut o = || (v3(&mut r) - 0.5) * size;
-            [c + o(), c + o(), c + o()]
-        })
-        .collect()
-}
-
-/// UV sphere of radius 0.45 centred in the unit cube, about `n` triangles.
-fn sphere(n: usize) -> Vec<[Vec3; 3]> {
-    let rings = ((n as f32 / 2.0).sqrt() as usize).max(2);
-    let segs = rings;
-    let p = |i: usize, j: usize| {
-        let th = std::f32::consts::PI * i as f32 / rings as f32;
-        let ph = std::f32::consts::TAU * j as f32 / segs as f32;
-        Vec3::splat(0.5) + 0.45 * Vec3::new(th.sin() * ph.cos(), th.cos(), th.sin() * ph.sin())
-    };
-    let mut tris = Vec::with_capacity(2 * rings * segs);
-    for i in 0..rings {
-        for j in 0..segs {
-            let (a, b, c, d) = (p(i, j), p(i + 1, j), p(i + 1, j + 1), p(i, j + 1));
-            tris.push([a, b, c]);
-            tris.push([a, c, d]);
-        }
-    }
-    tris
-}
-
 fn rays(n: usize, occlusion: bool) -> Vec<Ray> {
     let mut r = SeqRng::new(2, 7);
+    let mut v3 = || Vec3::new(r.next_f32(), r.next_f32(), r.next_f32());
     (0..n)
         .map(|_| {
-            let o = v3(&mut r);
+            let o = v3();
             if occlusion {
-                let target = v3(&mut r);
+                let target = v3();
                 Ray {
                     origin: o,
                     dir: target - o,
                     t_max: 1.0,
                 }
             } else {
-                let d = (v3(&mut r) * 2.0 - 1.0).normalize_or(Vec3::X);
+                let d = (v3() * 2.0 - 1.0).normalize_or(Vec3::X);
                 Ray {
                     origin: o,
                     dir: d,
@@ -102,24 +68,16 @@ fn main() {
     let closest_rays = rays(n_rays, false);
     let shadow_rays = rays(n_rays, true);
     for (name, tris) in [("soup", soup(n)), ("sphere", sphere(n))] {
-        let mut best_ms = f64::INFINITY;
-        let mut bvh = None;
-        for _ in 0..3 {
-            let t = Instant::now();
-            let b = Bvh::build_with(&tris, &params);
-            best_ms = best_ms.min(t.elapsed().as_secs_f64() * 1e3);
-            bvh = Some(b);
-        }
-        let bvh = bvh.unwrap();
-        let s = bvh.stats();
+        let (b, bvh) = build_bench(name, &tris, &params, 3);
         println!(
-            "{name}: {} tris, build {best_ms:.0} ms ({:.0} ms/Mtri), {} nodes, depth {}, SAH {:.2}, max leaf {}",
+            "{name}: {} tris, build {:.0} ms ({:.0} ms/Mtri), {} nodes, depth {}, SAH {:.2}, max leaf {}",
             tris.len(),
-            best_ms / (tris.len() as f64 / 1e6),
-            s.nodes,
-            s.max_depth,
-            s.sah_cost,
-            s.max_leaf_size
+            b.ms,
+            b.ms_per_mtri,
+            b.nodes,
+            b.max_depth,
+            b.sah_cost,
+            bvh.stats().max_leaf_size
         );
         let t = Instant::now();
         let hits = closest_rays

@@ -11,6 +11,7 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod accum;
+pub mod bench;
 pub mod bvh;
 pub mod cpu;
 pub mod geometry;

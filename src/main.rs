@@ -29,6 +29,12 @@ enum Command {
     /// The seed's part one: Riemann sums, Monte Carlo, stratification and
     /// importance sampling on Equations 3 and 5, against precise references.
     Integrate(hemi::integrate::cli::IntegrateArgs),
+    /// Run time against error: a sweep of spp and seeds per configuration
+    /// (backend × accel × estimator × light pick) against a converged reference,
+    /// ray throughput and BVH build microbenchmarks, optionally beside Mitsuba 3.
+    Bench(hemi::bench::cli::BenchArgs),
+    /// Write the scene as a Mitsuba 3 scene (XML, PLY meshes, EXR textures).
+    ExportMitsuba(hemi::bench::cli::ExportArgs),
     /// List the Vulkan devices and whether each supports ray query.
     Info {
         #[arg(long)]
@@ -247,6 +253,8 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Render(a) => cmd_render(a),
         Command::Integrate(a) => hemi::integrate::cli::run(&a),
+        Command::Bench(a) => hemi::bench::cli::run(&a),
+        Command::ExportMitsuba(a) => hemi::bench::cli::export(&a),
         Command::Info { json } => cmd_info(json),
     };
     match result {

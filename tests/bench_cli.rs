@@ -1,0 +1,238 @@
+//! `hemi bench` and `hemi export-mitsuba` end to end, on tiny sweeps.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn hemi(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_hemi"))
+        .args(args)
+        .env("RUST_BACKTRACE", "0")
+        .output()
+        .expect("run hemi")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+#[test]
+fn a_tiny_bench_writes_csv_json_and_png_with_the_right_columns() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().display().to_string();
+    let o = hemi(&[
+        "bench",
+        "--quick",
+        "--width",
+        "16",
+        "--height",
+        "12",
+        "--spp-max",
+        "4",
+        "--seeds",
+        "2",
+        "--reference-spp",
+        "64",
+        "--rays",
+        "2000",
+        "--threads",
+        "2",
+        "--out",
+        &out,
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let table = String::from_utf8_lossy(&o.stdout);
+    for needle in [
+        "s to target",
+        "slope",
+        "M samples/s",
+        "cpu/bvh/nee/power",
+        "M rays/s",
+        "ms/Mtri",
+    ] {
+        assert!(table.contains(needle), "table lacks {needle:?}:\n{table}");
+    }
+
+    // CSV: the documented columns, one row per (config, spp, seed).
+    let csv = std::fs::read_to_string(dir.path().join("bench.csv")).unwrap();
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    assert_eq!(header, hemi::bench::CSV_COLUMNS);
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    // naive + nee × 3 light picks = 4 configurations; spp 1, 2, 4; 2 seeds.
+    assert_eq!(rows.len(), 4 * 3 * 2, "{csv}");
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    for r in &rows {
+        assert_eq!(r.len(), header.len(), "{r:?}");
+        assert_eq!((r[col("width")], r[col("height")]), ("16", "12"));
+        let rel: f64 = r[col("rel_mse")].parse().unwrap();
+        let rmse: f64 = r[col("rmse")].parse().unwrap();
+        let render: f64 = r[col("render_s")].parse().unwrap();
+        assert!(rel > 0.0 && rmse > 0.0 && render > 0.0, "{r:?}");
+    }
+    let configs: std::collections::BTreeSet<&str> = rows.iter().map(|r| r[col("config")]).collect();
+    assert_eq!(
+        configs.into_iter().collect::<Vec<_>>(),
+        vec![
+            "cpu/bvh/naive",
+            "cpu/bvh/nee/contribution",
+            "cpu/bvh/nee/power",
+            "cpu/bvh/nee/uniform"
+        ]
+    );
+
+    // JSON: the same runs, a summary per configuration, the ray benchmarks.
+    let j: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.path().join("bench.json")).unwrap()).unwrap();
+    assert_eq!(j["runs"].as_array().unwrap().len(), rows.len());
+    let sums = j["summaries"].as_array().unwrap();
+    assert_eq!(sums.len(), 4);
+    for s in sums {
+        assert_eq!(s["curve"].as_array().unwrap().len(), 3, "{s}");
+        assert!(s["slope"]["slope"].as_f64().unwrap().is_finite(), "{s}");
+        assert!(s["time_to_target"]["kind"].is_string(), "{s}");
+        assert!(s["samples_per_s"].as_f64().unwrap() > 0.0);
+    }
+    assert_eq!(j["reference"]["spp"], 64);
+    assert!(j["reference"]["noise_rel_mse"].as_f64().unwrap() > 0.0);
+    let rays = &j["rays"]["backends"][0];
+    for k in ["camera", "bounce", "shadow"] {
+        assert!(
+            rays[k]["rays_per_second"].as_f64().unwrap() > 0.0,
+            "{k}: {rays}"
+        );
+    }
+    assert!(j["rays"]["builds"][1]["ms_per_mtri"].as_f64().unwrap() > 0.0);
+
+    // PNG: a real image.
+    let png = image::open(dir.path().join("bench.png")).unwrap();
+    assert_eq!((png.width(), png.height()), (1600, 720));
+    let (w, h, _) = hemi::image_io::read_exr(&dir.path().join("reference.exr")).unwrap();
+    assert_eq!((w, h), (16, 12));
+}
+
+#[test]
+fn a_reference_file_is_used_and_checked() {
+    let dir = tempfile::tempdir().unwrap();
+    let refpath = dir.path().join("ref.exr");
+    let r = refpath.to_str().unwrap();
+    let o = hemi(&[
+        "render", "--width", "8", "--height", "8", "--spp", "16", "-o", r,
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = dir.path().join("b").display().to_string();
+    let bench = |extra: &[&str]| {
+        let mut args = vec![
+            "bench",
+            "--spp-max",
+            "2",
+            "--seeds",
+            "1",
+            "--no-rays",
+            "--out",
+            &out,
+        ];
+        args.extend_from_slice(extra);
+        hemi(&args)
+    };
+    let o = bench(&["--width", "8", "--height", "8", "--reference", r, "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert!(j["reference"]["source"]
+        .as_str()
+        .unwrap()
+        .ends_with("ref.exr"));
+    assert!(j["rays"].is_null());
+    // A reference of another size, or none at all, is a clean error.
+    let o = bench(&["--width", "9", "--height", "8", "--reference", r]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(stderr(&o).contains("8x8"), "{}", stderr(&o));
+    let missing = dir.path().join("none.exr").display().to_string();
+    let o = bench(&["--width", "8", "--height", "8", "--reference", &missing]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(stderr(&o).contains("none.exr"), "{}", stderr(&o));
+}
+
+fn ply_counts(path: &Path) -> (usize, usize) {
+    let data = std::fs::read(path).unwrap();
+    let end = data.windows(11).position(|w| w == b"end_header\n").unwrap();
+    let header = String::from_utf8_lossy(&data[..end]);
+    let count = |el: &str| -> usize {
+        header
+            .lines()
+            .find_map(|l| l.strip_prefix(&format!("element {el} ")))
+            .unwrap()
+            .parse()
+            .unwrap()
+    };
+    let (v, f) = (count("vertex"), count("face"));
+    // 5 floats per vertex, 1 + 3·4 bytes per face.
+    assert_eq!(data.len() - end - 11, v * 20 + f * 13, "{}", path.display());
+    (v, f)
+}
+
+#[test]
+fn export_mitsuba_writes_twosided_bsdfs_one_sided_emitters_and_the_camera() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = hemi(&[
+        "export-mitsuba",
+        "builtin:cornell-multilight",
+        dir.path().to_str().unwrap(),
+        "--width",
+        "96",
+        "--height",
+        "64",
+        "--max-depth",
+        "7",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let xml = std::fs::read_to_string(dir.path().join("scene.xml")).unwrap();
+    for needle in [
+        r#"<rfilter type="box"/>"#,
+        r#"<string name="fov_axis" value="y"/>"#,
+        r#"<default name="max_depth" value="7"/>"#,
+        r#"<integer name="rr_depth" value="3"/>"#,
+        r#"<default name="resx" value="96"/>"#,
+        r#"<integrator type="path">"#,
+        "<lookat ",
+    ] {
+        assert!(xml.contains(needle), "no {needle} in\n{xml}");
+    }
+    // Every BSDF is two-sided; 5 lights, one of them double-sided (a back-facing twin).
+    assert_eq!(
+        xml.matches(r#"<bsdf type="diffuse">"#).count(),
+        xml.matches(r#"type="twosided""#).count()
+    );
+    assert_eq!(xml.matches(r#"<emitter type="area">"#).count(), 6, "{xml}");
+    assert!(
+        !xml.contains(r#"type="constant""#),
+        "a scene with emitters has no sky"
+    );
+    // The Cornell box's fov: 2·atan(12.5/35) in degrees.
+    let fov = 2.0 * (12.5f64 / 35.0).atan().to_degrees();
+    let key = r#"<float name="fov" value=""#;
+    let at = xml.find(key).unwrap() + key.len();
+    let written: f64 = xml[at..].split('"').next().unwrap().parse().unwrap();
+    assert!((written - fov).abs() < 1e-4, "fov {written} vs {fov}");
+    // All 40 triangles are in the meshes (+ 2 for the back twin).
+    let mut faces = 0;
+    for e in std::fs::read_dir(dir.path().join("meshes")).unwrap() {
+        faces += ply_counts(&e.unwrap().path()).1;
+    }
+    assert_eq!(faces, 40 + 2);
+
+    // --sky becomes a constant emitter.
+    let d2 = tempfile::tempdir().unwrap();
+    let o = hemi(&[
+        "export-mitsuba",
+        "builtin:cornell",
+        d2.path().to_str().unwrap(),
+        "--sky",
+        "0.5",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let xml = std::fs::read_to_string(d2.path().join("scene.xml")).unwrap();
+    assert!(
+        xml.contains(r#"<emitter type="constant"><rgb name="radiance" value="5e-1, 5e-1, 5e-1"/>"#),
+        "{xml}"
+    );
+}
