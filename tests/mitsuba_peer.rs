@@ -1,0 +1,251 @@
+//! hemi against Mitsuba 3 on the exported scene: the converged images must
+//! agree pixel by pixel. Needs the Mitsuba venv (`bash scripts/setup-mitsuba.sh`);
+//! without it each test prints a SKIPPED line on the terminal (written past
+//! the test harness's output capture, so `make test` shows it) and passes.
+//!
+//! The statistic per pixel and channel is Welch's t: hemi's variance of the
+//! mean from its per-pixel sum of squares (4096 or 16384 spp), Mitsuba's from
+//! `PASSES` independent renders (seeds) of `PASS_SPP` spp each, degrees of
+//! freedom by Welch–Satterthwaite (Mitsuba's side has only `PASSES − 1`,
+//! so a normal z would reject far too often). The smallest two-sided p-value
+//! must exceed the Šidák threshold for a family-wise α = 0.01 over all
+//! pixels and channels. Block means (8×8 pixels) and the image mean get the
+//! same test: they are far more sensitive to a small global mismatch (a
+//! scale, a missing bounce) than single pixels. A negative control shows the
+//! test can fail: hemi with `max_depth 2` (direct light only) against the
+//! same Mitsuba images must be rejected.
+
+use hemi::bench::mitsuba::{self, ExportOptions, MitsubaPeer};
+use hemi::render::{render, NoProgress, PreparedScene, RenderSettings};
+use statrs::distribution::{ContinuousCDF, StudentsT};
+use std::io::Write;
+
+const SIZE: u32 = 64;
+const PASSES: usize = 16;
+const PASS_SPP: u32 = 256;
+const ALPHA: f64 = 0.01;
+const BLOCK: u32 = 8;
+
+/// Written to the process's stderr (fd 2) directly, so the test harness does
+/// not capture it and `cargo test` shows it, pass or fail.
+fn say(msg: &str) {
+    match std::fs::OpenOptions::new().append(true).open("/dev/stderr") {
+        Ok(mut f) => {
+            let _ = writeln!(f, "{msg}");
+        }
+        Err(_) => eprintln!("{msg}"),
+    }
+}
+
+/// Per-pixel-channel means and variances of the mean.
+struct Estimate {
+    mean: Vec<f64>,
+    var: Vec<f64>,
+    /// Degrees of freedom of `var`.
+    dof: f64,
+}
+
+impl Estimate {
+    /// Means over `b × b` blocks (and the variances of those means).
+    fn blocks(&self, w: u32, h: u32, b: u32) -> Estimate {
+        let (bw, bh) = (w / b, h / b);
+        let mut mean = vec![0.0; (bw * bh * 3) as usize];
+        let mut var = vec![0.0; mean.len()];
+        let k = (b * b) as f64;
+        for y in 0..h {
+            for x in 0..w {
+                for c in 0..3 {
+                    let i = ((y * w + x) * 3 + c) as usize;
+                    let o = (((y / b) * bw + x / b) * 3 + c) as usize;
+                    mean[o] += self.mean[i] / k;
+                    var[o] += self.var[i] / (k * k);
+                }
+            }
+        }
+        Estimate {
+            mean,
+            var,
+            dof: self.dof,
+        }
+    }
+
+    fn whole(&self) -> Estimate {
+        let n = self.mean.len() as f64;
+        Estimate {
+            mean: vec![self.mean.iter().sum::<f64>() / n],
+            var: vec![self.var.iter().sum::<f64>() / (n * n)],
+            dof: self.dof,
+        }
+    }
+}
+
+/// Smallest two-sided Welch p-value, its index, and the Šidák threshold.
+fn welch_min_p(a: &Estimate, b: &Estimate) -> (f64, usize, f64) {
+    let mut min_p: f64 = 1.0;
+    let mut worst = 0;
+    for i in 0..a.mean.len() {
+        let v = a.var[i] + b.var[i];
+        if v == 0.0 {
+            assert_eq!(
+                a.mean[i], b.mean[i],
+                "zero variance, different means at {i}"
+            );
+            continue;
+        }
+        let t = (a.mean[i] - b.mean[i]) / v.sqrt();
+        let dof = v * v / (a.var[i].powi(2) / a.dof + b.var[i].powi(2) / b.dof);
+        let dist = StudentsT::new(0.0, 1.0, dof.max(1.0)).unwrap();
+        let p = 2.0 * (1.0 - dist.cdf(t.abs()));
+        if p < min_p {
+            min_p = p;
+            worst = i;
+        }
+    }
+    let thr = 1.0 - (1.0 - ALPHA).powf(1.0 / a.mean.len() as f64);
+    (min_p, worst, thr)
+}
+
+fn hemi_estimate(ps: &PreparedScene, max_depth: u32, spp: u32) -> Estimate {
+    let s = RenderSettings {
+        width: SIZE,
+        height: SIZE,
+        spp,
+        seed: 11,
+        max_depth,
+        ..RenderSettings::default()
+    };
+    let (acc, _) = render(ps, &s, &mut NoProgress).unwrap();
+    let mut mean = Vec::new();
+    let mut var = Vec::new();
+    for i in 0..acc.sum.len() {
+        for c in 0..3 {
+            mean.push(acc.sum[i][c] / acc.spp as f64);
+            var.push(acc.variance_of_mean(i, c));
+        }
+    }
+    Estimate {
+        mean,
+        var,
+        dof: acc.spp as f64 - 1.0,
+    }
+}
+
+fn compare(spec: &str, hemi_spp: u32) {
+    let Ok((python, script)) = mitsuba::locate(None) else {
+        say(&format!(
+            "SKIPPED: hemi vs Mitsuba 3 on {spec}: no .venv-mitsuba (run `bash scripts/setup-mitsuba.sh`)"
+        ));
+        return;
+    };
+    let scene = hemi::scene::load(spec, &Default::default()).unwrap();
+    let ps = PreparedScene::new(scene);
+    let dir = tempfile::tempdir().unwrap();
+    let settings = RenderSettings::default();
+    let export = mitsuba::export(
+        &ps.scene,
+        dir.path(),
+        &ExportOptions {
+            width: SIZE,
+            height: SIZE,
+            spp: PASS_SPP,
+            max_depth: settings.max_depth,
+            sky: settings.effective_sky(&ps.scene),
+        },
+    )
+    .unwrap();
+    let mut peer = MitsubaPeer::start(&python, &script, &export.xml, "llvm_ad_rgb", 0).unwrap();
+    let n = (SIZE * SIZE * 3) as usize;
+    let (mut sum, mut sum_sq) = (vec![0.0f64; n], vec![0.0f64; n]);
+    for k in 0..PASSES {
+        let (w, h, px, _) = peer.render(PASS_SPP, 100 + k as u32).unwrap();
+        assert_eq!((w, h), (SIZE, SIZE));
+        for (i, p) in px.iter().enumerate() {
+            for c in 0..3 {
+                let v = p[c] as f64;
+                sum[i * 3 + c] += v;
+                sum_sq[i * 3 + c] += v * v;
+            }
+        }
+    }
+    drop(peer);
+    let k = PASSES as f64;
+    let mitsuba = Estimate {
+        mean: sum.iter().map(|s| s / k).collect(),
+        var: sum
+            .iter()
+            .zip(&sum_sq)
+            .map(|(s, q)| ((q - s * s / k) / (k - 1.0)).max(0.0) / k)
+            .collect(),
+        dof: k - 1.0,
+    };
+    let hemi = hemi_estimate(&ps, settings.max_depth, hemi_spp);
+
+    let (p_px, worst, thr_px) = welch_min_p(&hemi, &mitsuba);
+    let (p_blk, worst_blk, thr_blk) = welch_min_p(
+        &hemi.blocks(SIZE, SIZE, BLOCK),
+        &mitsuba.blocks(SIZE, SIZE, BLOCK),
+    );
+    let (hw, mw) = (hemi.whole(), mitsuba.whole());
+    let (p_mean, _, _) = welch_min_p(&hw, &mw);
+    say(&format!(
+        "hemi vs Mitsuba 3 on {spec} ({SIZE}x{SIZE}, hemi {hemi_spp} spp, Mitsuba {PASSES}x{PASS_SPP} spp): \
+         image mean {:.5} ± {:.5} vs {:.5} ± {:.5} (p = {p_mean:.3}); \
+         min pixel p = {p_px:.2e} (threshold {thr_px:.2e}, pixel {}); \
+         min {BLOCK}x{BLOCK}-block p = {p_blk:.2e} (threshold {thr_blk:.2e})",
+        hw.mean[0],
+        hw.var[0].sqrt(),
+        mw.mean[0],
+        mw.var[0].sqrt(),
+        worst / 3
+    ));
+    assert!(
+        p_px > thr_px,
+        "{spec}: pixel {} channel {} differs: hemi {} ± {}, Mitsuba {} ± {} (p = {p_px:e})",
+        worst / 3,
+        worst % 3,
+        hemi.mean[worst],
+        hemi.var[worst].sqrt(),
+        mitsuba.mean[worst],
+        mitsuba.var[worst].sqrt()
+    );
+    assert!(
+        p_blk > thr_blk,
+        "{spec}: block {} differs (p = {p_blk:e})",
+        worst_blk / 3
+    );
+    assert!(
+        p_mean > ALPHA,
+        "{spec}: image means differ (p = {p_mean:e})"
+    );
+
+    // Negative control: direct light only must be told apart.
+    let direct = hemi_estimate(&ps, 2, 256);
+    let (p_dir, _, thr) = welch_min_p(
+        &direct.blocks(SIZE, SIZE, BLOCK),
+        &mitsuba.blocks(SIZE, SIZE, BLOCK),
+    );
+    say(&format!(
+        "  negative control (hemi max_depth 2 vs Mitsuba 64): min block p = {p_dir:.2e} (must be < {thr:.2e})"
+    ));
+    assert!(
+        p_dir < thr,
+        "{spec}: the test cannot tell direct light from full transport"
+    );
+}
+
+#[test]
+fn cornell_box_agrees_with_mitsuba() {
+    compare("builtin:cornell", 4096);
+}
+
+/// More samples on hemi's side here: the double-sided panel hangs 1.2 mm in
+/// front of the back wall and lights it through the gap, where hemi's NEE
+/// (no MIS) has a heavy `1/d²` tail. At 4096 spp its pixel means along the
+/// panel's edges are still skewed enough to fail a z-test (seed 11: min
+/// p = 1.6e-7 against a threshold of 8.2e-7, hemi low, as a heavy tail's
+/// typical sample mean is; other seeds agree there), so the normal
+/// approximation needs more samples; see BENCHMARKS.md.
+#[test]
+fn cornell_multilight_agrees_with_mitsuba() {
+    compare("builtin:cornell-multilight", 16384);
+}
