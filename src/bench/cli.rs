@@ -59,7 +59,7 @@ pub struct BenchArgs {
     /// Seeds per spp.
     #[arg(long, value_name = "N")]
     pub seeds: Option<u32>,
-    /// relMSE whose time-to-reach is tabulated (default: the largest final relMSE of any configuration).
+    /// relMSE whose time-to-reach is tabulated (default: the median of the configurations' final relMSE).
     #[arg(long, value_name = "X")]
     pub target_rel_mse: Option<f64>,
     /// Backends to run (default: every one available in this build).

@@ -127,6 +127,16 @@ impl TimeToTarget {
         }
     }
 
+    /// The same kind of result `extra` seconds later (a setup cost added).
+    pub fn plus(self, extra: f64) -> TimeToTarget {
+        match self {
+            TimeToTarget::Interpolated(s) => TimeToTarget::Interpolated(s + extra),
+            TimeToTarget::AtMost(s) => TimeToTarget::AtMost(s + extra),
+            TimeToTarget::Extrapolated(s) => TimeToTarget::Extrapolated(s + extra),
+            TimeToTarget::NotReached => TimeToTarget::NotReached,
+        }
+    }
+
     /// For tables: `1.23`, `≤1.23`, `~1.23 (fit)` or `—`.
     pub fn display(&self) -> String {
         match *self {
@@ -171,23 +181,20 @@ pub fn time_to_target(points: &[(f64, f64)], target: f64) -> TimeToTarget {
 mod tests {
     use super::*;
 
-    fn close(a: f64, b: f64) -> bool {
-        (a - b).abs() <= 1e-12 * b.abs().max(1.0)
-    }
-
     #[test]
     fn metrics_of_a_known_difference() {
         // Two pixels; reference 1 and 0 in every channel; image off by +0.5 and −0.1.
         let reference = [[1.0f32; 3], [0.0; 3]];
         let image = [[1.5f32; 3], [-0.1; 3]];
         let m = error_metrics(&image, &reference);
-        assert!(close(m.rmse, ((0.25 + 0.01) / 2.0f64).sqrt()), "{m:?}");
+        // Squared errors 0.25 (×3) and 0.01 (×3): mean 0.13.
+        assert!((m.rmse - 0.13f64.sqrt()).abs() < 1e-7, "{m:?}");
         // (0.25/1.01 + 0.01/0.01) / 2
         let rel = (0.25 / 1.01 + (0.1f32 as f64).powi(2) / 0.01) / 2.0;
         assert!((m.rel_mse - rel).abs() < 1e-7, "{m:?} vs {rel}");
         assert!((m.mae - 0.3).abs() < 1e-7, "{m:?}");
         assert!((m.mean_error - 0.2).abs() < 1e-7, "{m:?}");
-        // Per-pixel means 0.5 and −0.1: sample sd = 0.6/√2·√2 ... var = 0.18, se = √(0.18/2) = 0.3.
+        // Per-pixel mean differences 0.5 and −0.1: sample variance 0.18, se = √(0.18/2) = 0.3.
         assert!((m.mean_error_se - 0.3).abs() < 1e-7, "{m:?}");
     }
 

@@ -151,7 +151,8 @@ pub struct BenchOptions {
     pub seeds: Vec<u32>,
     pub configs: Vec<Config>,
     pub threads: Option<usize>,
-    /// `None`: the largest final relMSE among the configurations, so every one reaches it.
+    /// `None`: the median of the configurations' final relMSE (those above it
+    /// get a time extrapolated along their fitted line, marked as such).
     pub target_rel_mse: Option<f64>,
     pub rays: Option<RayOptions>,
     pub peer: Option<PeerOptions>,
@@ -216,7 +217,7 @@ pub struct Summary {
     /// relMSE against render + readback seconds.
     pub slope: Option<LogLogFit>,
     pub time_to_target: TimeToTarget,
-    /// The same, with the one-off setup (load, build; JIT for Mitsuba) added to every point.
+    /// The same plus the one-off setup (load, build; JIT for Mitsuba), mean over runs.
     pub time_to_target_with_setup: TimeToTarget,
     pub samples_per_s: f64,
     /// Means over seeds at the highest spp.
@@ -294,10 +295,20 @@ pub fn reference_noise_rel_mse(acc: &Accumulator) -> f64 {
     s / n
 }
 
+/// The median (the upper middle value for an even count, so that with two
+/// configurations both reach it); 0 for none.
+fn median(v: &mut [f64]) -> f64 {
+    if v.is_empty() {
+        return 0.0;
+    }
+    v.sort_by(|a, b| a.total_cmp(b));
+    v[v.len() / 2]
+}
+
 fn summarize(config: &str, runs: &[Run], spp: &[u32], target: f64) -> Summary {
     let mine: Vec<&Run> = runs.iter().filter(|r| r.config == config).collect();
     let mut curve = Vec::new();
-    let mut curve_setup = Vec::new();
+    let mut setup_sum = 0.0;
     for &n in spp {
         let at: Vec<&&Run> = mine.iter().filter(|r| r.spp == n).collect();
         if at.is_empty() {
@@ -312,18 +323,20 @@ fn summarize(config: &str, runs: &[Run], spp: &[u32], target: f64) -> Summary {
             / k;
         let e = at.iter().map(|r| r.errors.rel_mse).sum::<f64>() / k;
         curve.push((n, t, e));
-        curve_setup.push((t + setup, e));
+        setup_sum += setup;
     }
     let pts: Vec<(f64, f64)> = curve.iter().map(|&(_, t, e)| (t, e)).collect();
     let max_spp = curve.last().map(|c| c.0).unwrap_or(0);
     let last: Vec<&&Run> = mine.iter().filter(|r| r.spp == max_spp).collect();
     let k = last.len().max(1) as f64;
+    let setup = setup_sum / curve.len().max(1) as f64;
+    let ttt = time_to_target(&pts, target);
     let samples: f64 = mine.iter().map(|r| r.samples_per_s).sum::<f64>() / mine.len().max(1) as f64;
     Summary {
         config: config.into(),
         slope: fit_loglog(&pts),
-        time_to_target: time_to_target(&pts, target),
-        time_to_target_with_setup: time_to_target(&curve_setup, target),
+        time_to_target: ttt,
+        time_to_target_with_setup: ttt.plus(setup),
         samples_per_s: samples,
         final_rel_mse: last.iter().map(|r| r.errors.rel_mse).sum::<f64>() / k,
         final_mean_error: last.iter().map(|r| r.errors.mean_error).sum::<f64>() / k,
@@ -565,7 +578,7 @@ pub fn run(opts: &BenchOptions, log: &mut dyn FnMut(&str)) -> anyhow::Result<Ben
     }
     let max_spp = *opts.spp.iter().max().expect("non-empty");
     let target = opts.target_rel_mse.unwrap_or_else(|| {
-        labels
+        let mut finals: Vec<f64> = labels
             .iter()
             .map(|l| {
                 let at: Vec<f64> = runs
@@ -575,7 +588,8 @@ pub fn run(opts: &BenchOptions, log: &mut dyn FnMut(&str)) -> anyhow::Result<Ben
                     .collect();
                 at.iter().sum::<f64>() / at.len().max(1) as f64
             })
-            .fold(0.0, f64::max)
+            .collect();
+        median(&mut finals)
     });
     let summaries = labels
         .iter()
@@ -846,4 +860,27 @@ pub fn format_table(rep: &BenchReport) -> String {
         let _ = writeln!(s, "warning: {w}");
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn median_takes_the_upper_middle_and_configurations_skip_light_picks_for_naive() {
+        assert_eq!(median(&mut [3.0, 1.0, 2.0]), 2.0);
+        assert_eq!(median(&mut [4.0, 1.0]), 4.0);
+        assert_eq!(median(&mut []), 0.0);
+        let c = configurations(
+            &[Backend::Cpu],
+            &[Accel::Bvh],
+            &[Estimator::Naive, Estimator::Nee],
+            &[LightPick::Uniform, LightPick::Power],
+        );
+        let labels: Vec<String> = c.iter().map(Config::label).collect();
+        assert_eq!(
+            labels,
+            ["cpu/bvh/naive", "cpu/bvh/nee/uniform", "cpu/bvh/nee/power"]
+        );
+    }
 }
