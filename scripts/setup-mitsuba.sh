@@ -3,8 +3,11 @@
 # LLVM 19 shared library its llvm_ad_rgb variant JIT-compiles with (Debian 12's
 # default libLLVM 15 aborts in that variant with "Cannot select: fminimum").
 # Idempotent and quiet when everything is already there. Prints, as its last
-# line, the environment the renders need (also written to .venv-mitsuba/env.sh):
+# line, the environment the renders need (also written to .venv-mitsuba/env.sh,
+# which scripts/mitsuba_render.py reads):
 #   DRJIT_LIBLLVM_PATH=<libLLVM 19> DRJIT_CACHE_DIR=<temp folder>
+# (Dr.Jit 1.4 was seen to ignore DRJIT_CACHE_DIR and keep its kernel cache in
+# ~/.drjit; the driver reports JIT time separately either way.)
 # Usage: bash scripts/setup-mitsuba.sh [--check]   (--check: only test, exit 1 if missing)
 set -euo pipefail
 cd "$(dirname "$0")/.."
