@@ -4,7 +4,7 @@ CARGO ?= cargo
 SCENE ?= builtin:cornell
 OUT ?= out
 
-.PHONY: setup render test build
+.PHONY: setup render test test-mitsuba build
 
 setup:
 	@bash scripts/setup-debian.sh
@@ -20,3 +20,9 @@ render: build
 # Every test: unit, integration, statistical and CLI tests (optimised test profile).
 test: setup
 	@$(CARGO) test --profile test --quiet
+
+# hemi against Mitsuba 3 (tests/mitsuba_peer.rs): installs Mitsuba into
+# .venv-mitsuba first; a few minutes on 2 cores. `make test` skips it, saying so.
+test-mitsuba: setup
+	@bash scripts/setup-mitsuba.sh >/dev/null
+	@HEMI_MITSUBA_TEST=1 $(CARGO) test --profile test --quiet --test mitsuba_peer -- --test-threads 1

@@ -1,7 +1,9 @@
 //! hemi against Mitsuba 3 on the exported scene: the converged images must
-//! agree pixel by pixel. Needs the Mitsuba venv (`bash scripts/setup-mitsuba.sh`);
-//! without it each test prints a SKIPPED line on the terminal (written past
-//! the test harness's output capture, so `make test` shows it) and passes.
+//! agree pixel by pixel. It takes minutes on 2 cores, so it runs only with
+//! `HEMI_MITSUBA_TEST=1` (`make test-mitsuba`, which installs the Mitsuba venv
+//! first). Otherwise, or without the venv, each test prints a SKIPPED line
+//! with the reason on the terminal (written past the test harness's output
+//! capture, so `make test` shows it) and passes.
 //!
 //! The statistic per pixel and channel is Welch's t: hemi's variance of the
 //! mean from its per-pixel sum of squares (4096 or 16384 spp), Mitsuba's from
@@ -131,9 +133,15 @@ fn hemi_estimate(ps: &PreparedScene, max_depth: u32, spp: u32) -> Estimate {
 }
 
 fn compare(spec: &str, hemi_spp: u32) {
+    if std::env::var("HEMI_MITSUBA_TEST").as_deref() != Ok("1") {
+        say(&format!(
+            "SKIPPED: hemi vs Mitsuba 3 on {spec}: takes minutes; run `make test-mitsuba` (or set HEMI_MITSUBA_TEST=1)"
+        ));
+        return;
+    }
     let Ok((python, script)) = mitsuba::locate(None) else {
         say(&format!(
-            "SKIPPED: hemi vs Mitsuba 3 on {spec}: no .venv-mitsuba (run `bash scripts/setup-mitsuba.sh`)"
+            "SKIPPED: hemi vs Mitsuba 3 on {spec}: no .venv-mitsuba (run `bash scripts/setup-mitsuba.sh` or `make test-mitsuba`)"
         ));
         return;
     };
