@@ -11,6 +11,7 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod accum;
+pub mod bench;
 pub mod bvh;
 pub mod cli_io;
 pub mod cpu;
@@ -20,6 +21,7 @@ pub mod image_io;
 pub mod integrate;
 pub mod lights;
 pub mod limits;
+pub mod plot;
 pub mod render;
 pub mod sampling;
 pub mod scene;

@@ -80,6 +80,31 @@ pub enum Accel {
     Auto,
 }
 
+impl Backend {
+    /// The concrete backends (not `Auto`) this build can render with, in the
+    /// order `hemi bench` runs them. A backend joins the benchmark by being listed here.
+    /// Vulkan is listed where a hardware device exists (the policy of
+    /// `--backend auto`); lavapipe joins with `--backend cpu,vulkan`.
+    pub fn available() -> Vec<Backend> {
+        let mut v = vec![Backend::Cpu];
+        if crate::vk::list_devices().is_ok_and(|d| {
+            d.iter()
+                .any(|d| d.device_type != ash::vk::PhysicalDeviceType::CPU)
+        }) {
+            v.push(Backend::Vulkan);
+        }
+        v
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Backend::Cpu => "cpu",
+            Backend::Vulkan => "vulkan",
+            Backend::Auto => "auto",
+        }
+    }
+}
+
 #[derive(Clone, Debug)]
 pub struct RenderSettings {
     pub width: u32,
@@ -180,6 +205,9 @@ pub struct Seconds {
     pub load: f64,
     pub bvh_build: f64,
     pub render: f64,
+    /// Copying the image from the device to host memory (0 for the CPU, whose
+    /// accumulator is host memory).
+    pub readback: f64,
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -412,6 +440,7 @@ pub fn render(
             load: 0.0,
             bvh_build: ps.bvh_seconds,
             render: run.seconds,
+            readback: run.gpu.as_ref().map_or(0.0, |g| g.seconds.readback),
         },
         rays: RayReport {
             total: rays.total(),
@@ -549,7 +578,7 @@ fn render_vulkan(
     })
 }
 
-fn cpu_name() -> String {
+pub fn cpu_name() -> String {
     std::fs::read_to_string("/proc/cpuinfo")
         .ok()
         .and_then(|s| {
