@@ -154,9 +154,10 @@ impl LightList {
             // gets probability zero.
             let lum = lum_estimate.map_or(texture_lum, |e| e.max(TEXTURED_FLOOR * texture_lum));
             let [p0, p1, p2] = scene.triangle(t);
-            let cross = (p1 - p0).cross(p2 - p0);
-            let area = 0.5 * cross.length();
-            if !(area > 0.0) || !area.is_finite() {
+            // In f64: a tiny or huge triangle's f32 cross product under- or overflows.
+            let area = crate::scene::triangle_area(p0, p1, p2);
+            let normal = crate::scene::triangle_normal(p0, p1, p2);
+            if !(area > 0.0) || !area.is_finite() || normal == Vec3::ZERO {
                 continue;
             }
             let sides = if mat.double_sided { 2.0 } else { 1.0 };
@@ -165,7 +166,7 @@ impl LightList {
                 p0,
                 e1: p1 - p0,
                 e2: p2 - p0,
-                normal: cross.normalize(),
+                normal,
                 area,
                 double_sided: mat.double_sided,
                 luminance: lum,

@@ -8,7 +8,7 @@
 //! * `furnace` — a closed geodesic sphere, albedo 0.5 and emission 1 on every face, seen
 //!   from inside: every pixel's expected radiance is `Le/(1−a) = 2`.
 
-use super::{Camera, Material, Scene, SceneError};
+use super::{Camera, Enclosure, Material, Scene, SceneError};
 use glam::Vec3;
 
 pub const NAMES: [&str; 4] = ["cornell", "cornell-multilight", "furnace", "furnace-cube"];
@@ -26,13 +26,14 @@ pub fn by_name(name: &str) -> Result<Scene, SceneError> {
     }
 }
 
-/// Accumulates triangles with per-triangle materials into a [`Scene`].
-struct Builder {
-    scene: Scene,
+/// Accumulates triangles with per-triangle materials into a [`Scene`]
+/// (also used by the stress suite's scenes).
+pub(crate) struct Builder {
+    pub(crate) scene: Scene,
 }
 
 impl Builder {
-    fn new(source: &str) -> Builder {
+    pub(crate) fn new(source: &str) -> Builder {
         Builder {
             scene: Scene {
                 source: source.into(),
@@ -41,12 +42,12 @@ impl Builder {
         }
     }
 
-    fn material(&mut self, m: Material) -> u32 {
+    pub(crate) fn material(&mut self, m: Material) -> u32 {
         self.scene.materials.push(m);
         (self.scene.materials.len() - 1) as u32
     }
 
-    fn vertex(&mut self, p: Vec3) -> u32 {
+    pub(crate) fn vertex(&mut self, p: Vec3) -> u32 {
         let s = &mut self.scene;
         s.positions.push(p.into());
         s.uv0.push([0.0; 2]);
@@ -55,9 +56,15 @@ impl Builder {
         (s.positions.len() - 1) as u32
     }
 
+    /// One triangle of existing vertices, in the given (counter-clockwise front) order.
+    pub(crate) fn triangle(&mut self, ids: [u32; 3], material: u32) {
+        self.scene.indices.push(ids);
+        self.scene.tri_material.push(material);
+    }
+
     /// A planar quad `a b c d` (in order around its edge), wound so that its front
     /// face points along `front` (the side it emits from, if it emits).
-    fn quad(&mut self, corners: [Vec3; 4], front: Vec3, material: u32) {
+    pub(crate) fn quad(&mut self, corners: [Vec3; 4], front: Vec3, material: u32) {
         let [a, b, c, d] = corners;
         let n = (b - a).cross(c - a);
         let (a, b, c, d) = if n.dot(front) >= 0.0 {
@@ -71,8 +78,11 @@ impl Builder {
         self.scene.tri_material.extend([material, material]);
     }
 
-    fn finish(mut self, camera: Camera) -> Scene {
+    /// The scene with `camera`; its enclosure is its bounding box, open through
+    /// the faces in `open_faces` (bits as in [`Enclosure::open_faces`]).
+    pub(crate) fn finish(mut self, camera: Camera, open_faces: u8) -> Scene {
         self.scene.camera = camera;
+        self.scene.enclosure = Some(Enclosure::new(self.scene.bounds(), open_faces));
         self.scene
     }
 }
@@ -192,6 +202,9 @@ fn cornell_shell(b: &mut Builder) {
     }
 }
 
+/// The Cornell box is open towards the camera: its face at z = 0 (minimum z).
+pub const CORNELL_OPEN_FACES: u8 = 1 << 4;
+
 fn cornell_camera() -> Camera {
     // The measured camera: 35 mm focal length on a 25 mm film back.
     let yfov = 2.0 * (12.5f32 / 35.0).atan();
@@ -222,7 +235,7 @@ pub fn cornell_box() -> Scene {
         -Vec3::Y,
         light,
     );
-    b.finish(cornell_camera())
+    b.finish(cornell_camera(), CORNELL_OPEN_FACES)
 }
 
 /// The Cornell box lit by five lights spanning two orders of magnitude in power.
@@ -260,7 +273,7 @@ pub fn cornell_multilight() -> Scene {
         -Vec3::Z,
         m,
     );
-    b.finish(cornell_camera())
+    b.finish(cornell_camera(), CORNELL_OPEN_FACES)
 }
 
 /// A closed geodesic sphere of radius 1 (an icosahedron subdivided
@@ -275,9 +288,14 @@ pub fn cornell_multilight() -> Scene {
 /// faces are nearly coplanar, which suppresses that singularity (`furnace_cube`
 /// keeps the cube for the stress suite).
 pub fn furnace(albedo: f32, emission: f32) -> Scene {
+    furnace_subdivided(albedo, emission, FURNACE_SUBDIVISIONS)
+}
+
+/// [`furnace`] with the icosahedron subdivided `subdivisions` times (20·4ⁿ triangles).
+pub fn furnace_subdivided(albedo: f32, emission: f32, subdivisions: u32) -> Scene {
     let mut b = Builder::new("builtin:furnace");
     let m = b.material(furnace_material(albedo, emission));
-    let (verts, tris) = icosphere(FURNACE_SUBDIVISIONS);
+    let (verts, tris) = icosphere(subdivisions);
     let ids: Vec<u32> = verts.iter().map(|&p| b.vertex(p)).collect();
     for [i, j, k] in tris {
         // icosphere() winds outwards; swap to face the centre.
@@ -292,12 +310,12 @@ pub fn furnace(albedo: f32, emission: f32) -> Scene {
         Vec3::Y,
         90f32.to_radians(),
     );
-    b.finish(cam)
+    b.finish(cam, 0)
 }
 
 pub const FURNACE_SUBDIVISIONS: u32 = 3;
 
-fn furnace_material(albedo: f32, emission: f32) -> Material {
+pub(crate) fn furnace_material(albedo: f32, emission: f32) -> Material {
     Material {
         name: "furnace".into(),
         base_color: [albedo, albedo, albedo, 1.0],
@@ -409,5 +427,5 @@ pub fn furnace_cube(albedo: f32, emission: f32) -> Scene {
         Vec3::Y,
         90f32.to_radians(),
     );
-    b.finish(cam)
+    b.finish(cam, 0)
 }
