@@ -31,6 +31,8 @@ pub struct PreparedScene {
     pub lights: LightList,
     /// Unit geometric normal of each triangle's front face.
     pub tri_normal: Vec<Vec3>,
+    /// Each triangle's rounding-error figures, for spawning rays off it.
+    pub tri_errors: Vec<crate::geometry::TriErrors>,
     pub bvh_seconds: f64,
 }
 
@@ -44,7 +46,11 @@ impl PreparedScene {
         let bvh_seconds = start.elapsed().as_secs_f64();
         let tri_normal = tris
             .iter()
-            .map(|[a, b, c]| (*b - *a).cross(*c - *a).normalize_or_zero())
+            .map(|[a, b, c]| crate::scene::triangle_normal(*a, *b, *c))
+            .collect();
+        let tri_errors = tris
+            .iter()
+            .map(|[a, b, c]| crate::geometry::TriErrors::new(*a, *b, *c))
             .collect();
         let lights = LightList::build(&scene);
         PreparedScene {
@@ -52,6 +58,7 @@ impl PreparedScene {
             bvh,
             lights,
             tri_normal,
+            tri_errors,
             bvh_seconds,
         }
     }
@@ -164,7 +171,15 @@ pub struct RenderReport {
     pub triangles: usize,
     pub lights: usize,
     pub bvh: BvhStats,
+    /// Samples whose radiance was NaN or infinite (dropped from the image).
     pub nonfinite_samples: u64,
+    /// Spawned rays that hit their own triangle, or shadow rays blocked by
+    /// their own or the light's triangle (see `RayCounts::self_hits`).
+    pub self_hits: u64,
+    /// Rays that escaped the scene's enclosure through a closed face
+    /// (`Enclosure::is_leak`); `null` when the scene declares no enclosure
+    /// (glTF files).
+    pub light_leaks: Option<u64>,
     pub image_mean: f64,
     pub warnings: Vec<String>,
 }
@@ -302,6 +317,8 @@ pub fn render(
         lights: ps.lights.len(),
         bvh: ps.bvh.stats(),
         nonfinite_samples: stats.nonfinite_samples,
+        self_hits: rays.self_hits,
+        light_leaks: ps.scene.enclosure.map(|_| rays.leaks),
         image_mean: acc.image_mean().0,
         warnings,
     };

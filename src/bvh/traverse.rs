@@ -1,4 +1,5 @@
-//! CPU traversal: closest hit ([`Bvh::intersect`]) and any hit ([`Bvh::occluded`]).
+//! CPU traversal: closest hit ([`Bvh::intersect`]) and any hit ([`Bvh::occluded`],
+//! [`Bvh::occluder`]).
 //!
 //! Both walk the flat node array with a fixed-size stack (no allocation per
 //! ray). At an interior node both child boxes are slab-tested; the nearer
@@ -125,16 +126,22 @@ impl Bvh {
     }
 
     /// Whether anything is hit with `0 < t < ray.t_max` (stops at the first hit).
+    #[inline]
     pub fn occluded(&self, ray: &Ray) -> bool {
+        self.occluder(ray).is_some()
+    }
+
+    /// The first triangle found with a hit at `0 < t < ray.t_max` (not
+    /// necessarily the closest), or `None`: [`Bvh::occluded`] that also says
+    /// what blocked the ray, for counting self-hits.
+    pub fn occluder(&self, ray: &Ray) -> Option<u32> {
         let nodes = self.nodes.as_slice();
-        let Some(root) = nodes.first() else {
-            return false;
-        };
+        let root = nodes.first()?;
         let pre = RayPrecomp::new(ray);
         let t_max = ray.t_max;
         let cull = t_max * CULL_MARGIN;
         if entry(&pre, root, cull) == f32::INFINITY {
-            return false;
+            return None;
         }
         let mut stack = [0u32; STACK_SIZE];
         let mut sp = 0usize;
@@ -143,10 +150,11 @@ impl Bvh {
             if node.is_leaf() {
                 let first = node.left_first as usize;
                 let end = first + node.count as usize;
-                for v in &self.tris[first..end] {
-                    if intersect_triangle(&pre, v[0], v[1], v[2], t_max).is_some() {
-                        return true;
-                    }
+                if let Some(i) = self.tris[first..end]
+                    .iter()
+                    .position(|v| intersect_triangle(&pre, v[0], v[1], v[2], t_max).is_some())
+                {
+                    return Some(self.tri_order[first + i]);
                 }
             } else {
                 let c = node.left_first as usize;
@@ -170,7 +178,7 @@ impl Bvh {
                 }
             }
             if sp == 0 {
-                return false;
+                return None;
             }
             sp -= 1;
             node = &nodes[stack[sp] as usize];

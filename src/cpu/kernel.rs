@@ -14,7 +14,7 @@
 //! Unlike the seed's sketch, a path does not stop at an emitter: glTF emitters
 //! also reflect, and the furnace test depends on it.
 
-use crate::geometry::{offset_ray_origin, Ray};
+use crate::geometry::{offset_ray_origin, shadow_ray_to, spawn_point, surface_point, Ray};
 use crate::lights::LightPick;
 use crate::render::PreparedScene;
 use crate::sampling::{cosine_hemisphere, frame_from_normal, Dim, Rng};
@@ -42,12 +42,25 @@ pub struct KernelParams {
     pub sky: Option<Vec3>,
 }
 
-/// Ray counts of one sample, by kind.
+/// Ray counts of one sample, by kind, and the robustness counters.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct RayCounts {
     pub camera: u64,
     pub bounce: u64,
     pub shadow: u64,
+    /// Spawned rays that hit the triangle they left from: a bounce ray whose
+    /// closest hit is its own triangle, or a shadow ray blocked by its own
+    /// triangle or by the light's triangle it aims at. A ray leaves a planar
+    /// triangle from its offset origin towards the side it was offset to, so it
+    /// can never truly meet that plane again, and the shadow ray ends short of
+    /// the light's plane: every such hit is a rounding failure, at any `t`.
+    pub self_hits: u64,
+    /// Rays that hit nothing and left the scene's [`Enclosure`] through a closed
+    /// face ([`Enclosure::is_leak`]); always zero without an enclosure.
+    ///
+    /// [`Enclosure`]: crate::scene::Enclosure
+    /// [`Enclosure::is_leak`]: crate::scene::Enclosure::is_leak
+    pub leaks: u64,
 }
 
 impl RayCounts {
@@ -58,6 +71,8 @@ impl RayCounts {
         self.camera += o.camera;
         self.bounce += o.bounce;
         self.shadow += o.shadow;
+        self.self_hits += o.self_hits;
+        self.leaks += o.leaks;
     }
 }
 
@@ -141,13 +156,23 @@ pub fn trace_path(
     let mut radiance = Vec3::ZERO;
     let nee = p.estimator == Estimator::Nee && !ps.lights.is_empty();
     let mut bounce = 0u32;
+    // The triangle the current ray left from (none for the camera ray).
+    let mut from_tri = u32::MAX;
     loop {
         let Some(hit) = ps.bvh.intersect(&ray) else {
             if let Some(sky) = p.sky {
                 radiance += beta * sky;
             }
+            if let Some(enc) = &ps.scene.enclosure {
+                if (bounce > 0 || enc.contains(ray.origin)) && enc.is_leak(ray.origin, ray.dir) {
+                    counts.leaks += 1;
+                }
+            }
             break;
         };
+        if hit.tri == from_tri {
+            counts.self_hits += 1;
+        }
         let tri = hit.tri as usize;
         let ng = ps.tri_normal[tri];
         let front = ng.dot(ray.dir) < 0.0;
@@ -163,12 +188,18 @@ pub fn trace_path(
         // Shade on the side the ray arrived from: both faces reflect.
         let n = if front { ng } else { -ng };
         let [p0, p1, p2] = ps.scene.triangle(tri);
-        let hit_p = p0 * (1.0 - hit.b1 - hit.b2) + p1 * hit.b1 + p2 * hit.b2;
-        let origin = offset_ray_origin(hit_p, n);
+        let hit_p = surface_point(p0, p1, p2, hit.b1, hit.b2);
+        // Rays leave from the hit point kept off the triangle's edges and
+        // lifted off its plane by error bounds (no epsilon in t).
+        let errors = &ps.tri_errors[tri];
+        let spawn_p = spawn_point(p0, p1, p2, hit.b1, hit.b2, errors);
+        let origin = offset_ray_origin(spawn_p, errors.scale, n);
 
         if nee {
-            radiance +=
-                beta * sample_direct(ps, p, &rng, bounce, hit_p, origin, n, s.albedo, counts);
+            radiance += beta
+                * sample_direct(
+                    ps, p, &rng, bounce, hit.tri, hit_p, origin, n, s.albedo, counts,
+                );
         }
 
         let (t, b) = frame_from_normal(n);
@@ -195,12 +226,14 @@ pub fn trace_path(
         };
         counts.bounce += 1;
         bounce += 1;
+        from_tri = hit.tri;
     }
     radiance
 }
 
-/// Next-event estimation at a surface point: returns the unweighted direct
-/// radiance `f·Le·cosθ·cosθ_l·A/(d²·p_pick)` (zero when occluded or facing away).
+/// Next-event estimation at a surface point `hit_p` of triangle `tri` (ray
+/// origin `origin`, already offset): returns the unweighted direct radiance
+/// `f·Le·cosθ·cosθ_l·A/(d²·p_pick)` (zero when occluded or facing away).
 #[allow(clippy::too_many_arguments)]
 #[inline]
 pub fn sample_direct(
@@ -208,6 +241,7 @@ pub fn sample_direct(
     p: &KernelParams,
     rng: &Rng,
     bounce: u32,
+    tri: u32,
     hit_p: Vec3,
     origin: Vec3,
     n: Vec3,
@@ -245,21 +279,30 @@ pub fn sample_direct(
     if le == Vec3::ZERO {
         return Vec3::ZERO;
     }
-    // Offset the light point off its surface towards the shading point, so the
-    // shadow ray ends before the light itself and needs no epsilon in t.
+    // The shadow ray ends at the light point, kept off the light's edges and
+    // offset towards the shading point, so it stops short of the light itself
+    // with no epsilon in t.
     let ln = if light.normal.dot(wi) < 0.0 {
         light.normal
     } else {
         -light.normal
     };
-    let target = offset_ray_origin(q, ln);
+    let errors = &ps.tri_errors[light.tri as usize];
+    let (l1, l2) = (light.p0 + light.e1, light.p0 + light.e2);
+    let end_p = spawn_point(light.p0, l1, l2, b.x, b.y, errors);
+    let shadow = shadow_ray_to(origin, end_p, errors.scale, ln);
+    // The ray must leave the shading surface and reach the light's emitting
+    // side. With both ends offset this is robust where the cosines are not: a
+    // light point on the shading point's own plane (the same or a coplanar
+    // triangle) passes `cos > 0` by rounding alone; its true contribution is 0.
+    if !(n.dot(shadow.dir) > 0.0 && ln.dot(shadow.dir) < 0.0) {
+        return Vec3::ZERO;
+    }
     counts.shadow += 1;
-    let shadow = Ray {
-        origin,
-        dir: target - origin,
-        t_max: 1.0,
-    };
-    if ps.bvh.occluded(&shadow) {
+    if let Some(blocker) = ps.bvh.occluder(&shadow) {
+        if blocker == tri || blocker == light.tri {
+            counts.self_hits += 1;
+        }
         return Vec3::ZERO;
     }
     let pdf_solid_angle = pick_pmf * d2 / (light.area * cos_l);

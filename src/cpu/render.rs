@@ -11,7 +11,11 @@ use crate::render::{PreparedScene, Progress, StopReason};
 use rayon::prelude::*;
 use std::time::{Duration, Instant};
 
+/// Tile side for images with enough tiles to keep every thread busy; smaller
+/// images (a stress test's 8×8 at 65,536 spp) get tiles halved until there are
+/// at least [`TILES_PER_THREAD`] per thread. Tiling never changes a pixel's sums.
 const TILE: u32 = 16;
+const TILES_PER_THREAD: u32 = 4;
 
 /// What a CPU render did.
 #[derive(Clone, Debug, Default)]
@@ -36,11 +40,11 @@ struct TileResult {
 fn render_tile(
     ps: &PreparedScene,
     params: &KernelParams,
-    (x0, y0): (u32, u32),
+    (x0, y0, tile): (u32, u32, u32),
     samples: std::ops::Range<u32>,
 ) -> TileResult {
-    let w = TILE.min(params.width - x0);
-    let h = TILE.min(params.height - y0);
+    let w = tile.min(params.width - x0);
+    let h = tile.min(params.height - y0);
     let n = (w * h) as usize;
     let mut sum = vec![[0f64; 3]; n];
     let mut sum_sq = vec![[0f64; 3]; n];
@@ -86,8 +90,13 @@ pub fn render(
     progress: &mut dyn Progress,
 ) -> (CpuRenderStats, StopReason) {
     let start = Instant::now();
-    let tiles: Vec<(u32, u32)> = (0..params.height.div_ceil(TILE))
-        .flat_map(|ty| (0..params.width.div_ceil(TILE)).map(move |tx| (tx * TILE, ty * TILE)))
+    let count = |t: u32| params.width.div_ceil(t) * params.height.div_ceil(t);
+    let mut tile = TILE;
+    while tile > 1 && count(tile) < TILES_PER_THREAD * rayon::current_num_threads() as u32 {
+        tile /= 2;
+    }
+    let tiles: Vec<(u32, u32, u32)> = (0..params.height.div_ceil(tile))
+        .flat_map(|ty| (0..params.width.div_ceil(tile)).map(move |tx| (tx * tile, ty * tile, tile)))
         .collect();
     let mut stats = CpuRenderStats::default();
     let mut pass_spp = 1u32;

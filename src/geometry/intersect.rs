@@ -9,10 +9,12 @@
 //!   (Ize 2013, pbrt-v4) so rounding never culls a box the ray touches; the
 //!   reciprocal of a zero direction component is ±∞, and a NaN from `0·∞`
 //!   (origin exactly on a slab plane) makes that axis unconstrained.
-//! * [`offset_ray_origin`]: the integer-ULP offset of Wächter and Binder
-//!   (Ray Tracing Gems ch. 6), which moves a hit point off its surface along the
-//!   geometric normal by an amount that scales with the magnitude of the point,
-//!   so spawned rays need no epsilon in `t`.
+//! * [`offset_ray_origin`]: pbrt-v4's `OffsetRayOrigin` (Pharr, Jakob and
+//!   Humphreys, PBR 4th ed., §6.8.6): a spawned ray's origin is moved off its
+//!   triangle along the geometric normal by a rounding-error bound, then one
+//!   more ulp away, so spawned rays need no epsilon in `t`. The bound is taken
+//!   from the triangle's vertex magnitudes (see the function for why, and why
+//!   not Wächter and Binder's integer-ulp offset, which this replaced).
 
 use super::Ray;
 use glam::{Vec3, Vec3A};
@@ -176,28 +178,219 @@ pub fn intersect_triangle(
     })
 }
 
-/// Moves `p` off its surface along `n` (pointing to the side the new ray leaves
-/// from) by a few ULPs of `p`'s own magnitude; near the origin, where ULPs are
-/// tiny, by a fixed small distance instead.
-#[inline]
-pub fn offset_ray_origin(p: Vec3, n: Vec3) -> Vec3 {
-    const ORIGIN: f32 = 1.0 / 32.0;
-    const FLOAT_SCALE: f32 = 1.0 / 65536.0;
-    const INT_SCALE: f32 = 256.0;
-    let mut out = [0.0f32; 3];
-    for k in 0..3 {
-        let of_i = (INT_SCALE * n[k]) as i32;
-        let bits = p[k].to_bits() as i32;
-        let moved = f32::from_bits(if p[k] < 0.0 {
-            bits.wrapping_sub(of_i)
-        } else {
-            bits.wrapping_add(of_i)
-        } as u32);
-        out[k] = if p[k].abs() < ORIGIN {
-            p[k] + FLOAT_SCALE * n[k]
-        } else {
-            moved
+/// Unit roundoff of f32, `u = 2⁻²⁴`.
+pub const UNIT_ROUNDOFF: f32 = f32::EPSILON * 0.5;
+
+/// `γₙ = n·u/(1 − n·u)`: the relative error bound of `n` chained f32 roundings
+/// (Higham; pbrt-v4 §6.8.1).
+pub const fn gamma(n: u32) -> f32 {
+    let nu = n as f32 * UNIT_ROUNDOFF;
+    nu / (1.0 - nu)
+}
+
+/// How many roundings' worth of a triangle's [`error_scale`] a spawned ray's
+/// origin is moved off it; see [`offset_ray_origin`] for the derivation and
+/// the stress suite's re-intersection check, which sweeps this offset down to
+/// show its margin.
+pub const OFFSET_GAMMA_N: u32 = 16;
+
+/// The largest absolute coordinate of the three vertices.
+#[inline(always)]
+pub fn coord_scale(p0: Vec3, p1: Vec3, p2: Vec3) -> f32 {
+    p0.abs().max(p1.abs()).max(p2.abs()).max_element()
+}
+
+/// A triangle's rounding-error figures, for [`spawn_point`] and
+/// [`offset_ray_origin`]; a renderer computes them once per triangle
+/// ([`TriErrors::new`]), so spawning a ray costs a few multiplications.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TriErrors {
+    /// `M + κ·L` (see [`error_scale`]).
+    pub scale: f32,
+    /// `1/hᵢ`, the reciprocal altitude onto the edge opposite vertex `i`.
+    pub inv_height: [f32; 3],
+}
+
+impl TriErrors {
+    pub fn new(p0: Vec3, p1: Vec3, p2: Vec3) -> TriErrors {
+        tri_errors(p0, p1, p2)
+    }
+}
+
+#[inline(always)]
+fn tri_errors(p0: Vec3, p1: Vec3, p2: Vec3) -> TriErrors {
+    const KAPPA_MAX: f32 = 1.0 / (64.0 * gamma(OFFSET_GAMMA_N));
+    let m = coord_scale(p0, p1, p2);
+    let (e1, e2, e3) = (p1 - p0, p2 - p0, p2 - p1);
+    let l = e1.abs().max(e2.abs()).max(e3.abs()).max_element();
+    if !(l > 0.0) {
+        return TriErrors {
+            scale: m,
+            inv_height: [f32::INFINITY; 3],
         };
     }
-    Vec3::from(out)
+    // Edges scaled by 1/l (components at most 1), so nothing under- or overflows.
+    let inv_l = 1.0 / l;
+    let (u1, u2, u3) = (e1 * inv_l, e2 * inv_l, e3 * inv_l);
+    // |û1 × û2| = 2·area/l².
+    let cross = u1.cross(u2).length();
+    let (n1, n2, n3) = (u1.length(), u2.length(), u3.length());
+    let longest = n1.max(n2).max(n3);
+    let kappa = if cross > 0.0 {
+        (longest * longest / cross).min(KAPPA_MAX)
+    } else {
+        KAPPA_MAX
+    };
+    // hᵢ = 2·area/|opposite edge| = l·cross/|ûᵢ|.
+    let inv_h = 1.0 / (l * cross);
+    TriErrors {
+        scale: m + kappa * l * longest,
+        inv_height: [n3 * inv_h, n2 * inv_h, n1 * inv_h],
+    }
+}
+
+/// The scale of the rounding errors made computing a point on triangle
+/// `(p0, p1, p2)` and intersecting a ray leaving it: `M + κ·L`, with `M` the
+/// largest absolute vertex coordinate ([`coord_scale`]), `L` the longest edge
+/// and `κ = L²/(2·area) ≥ 2/√3` its aspect ratio (large for slivers). `κ` is
+/// capped at `2⁻⁶/γ₁₆`, so the sliver term never moves a point by more than
+/// `L/64`: beyond that the triangle is a segment for f32, and a rare self-hit
+/// on it is counted rather than hidden. Computed from edges divided by their
+/// largest component, so nothing under- or overflows up to
+/// [`crate::scene::MAX_COORDINATE`].
+#[inline]
+pub fn error_scale(p0: Vec3, p1: Vec3, p2: Vec3) -> f32 {
+    tri_errors(p0, p1, p2).scale
+}
+
+/// The point at barycentrics `(b1, b2)` of triangle `(p0, p1, p2)` (whose
+/// [`TriErrors`] are `e`), moved inside the triangle to at least
+/// `d = γ₁₆·e.scale` from every edge: the point a spawned ray starts from,
+/// before [`offset_ray_origin`] lifts it off the plane by `e.scale`.
+///
+/// Why the inset: a point computed on or near an edge can round past the
+/// plane of a neighbouring triangle (by up to a few `u·M`), and where the two
+/// meet at a concave edge (a wall and the floor) the offset along its own
+/// normal does not bring it back; a ray from there escapes through the
+/// neighbour (a light leak) or starts on its plane, where `t > 0` rejects the
+/// hit. Keeping the point `d` inside its own triangle keeps it `d·sin φ` inside
+/// a neighbour meeting it at interior angle `φ` (all of `d` for a right angle).
+/// The inset moves the point by at most `d` within the surface, the same order
+/// as the offset; a triangle too small to hold it gives its centroid.
+#[inline]
+pub fn spawn_point(p0: Vec3, p1: Vec3, p2: Vec3, b1: f32, b2: f32, e: &TriErrors) -> Vec3 {
+    let d = gamma(OFFSET_GAMMA_N) * e.scale;
+    let floor = e.inv_height.map(|ih| d * ih);
+    let b0 = 1.0 - b1 - b2;
+    if b0 >= floor[0] && b1 >= floor[1] && b2 >= floor[2] && floor[0] + floor[1] + floor[2] < 0.75 {
+        return surface_point(p0, p1, p2, b1, b2);
+    }
+    let (b1, b2) = inset_barycentrics([b0, b1, b2], floor);
+    surface_point(p0, p1, p2, b1, b2)
+}
+
+/// Barycentrics `b` moved into `bᵢ ≥ floorᵢ` (keeping their sum 1), or the
+/// centroid when the floors leave no room.
+#[cold]
+fn inset_barycentrics(b: [f32; 3], floor: [f32; 3]) -> (f32, f32) {
+    let room = 1.0 - (floor[0] + floor[1] + floor[2]);
+    if !(room > 0.25) {
+        return (1.0 / 3.0, 1.0 / 3.0);
+    }
+    // Shrink towards the inset triangle: bᵢ' = floorᵢ + room·max(bᵢ − floorᵢ, 0)/Σ.
+    let excess = [0, 1, 2].map(|i| (b[i] - floor[i]).max(0.0));
+    let total = excess[0] + excess[1] + excess[2];
+    if !(total > 0.0) {
+        return (1.0 / 3.0, 1.0 / 3.0);
+    }
+    let w = room / total;
+    (floor[1] + w * excess[1], floor[2] + w * excess[2])
+}
+
+/// The next f32 above `x` (towards +∞); NaN and +∞ are returned unchanged.
+#[inline]
+pub fn next_float_up(x: f32) -> f32 {
+    if x.is_nan() || x == f32::INFINITY {
+        return x;
+    }
+    let x = if x == 0.0 { 0.0 } else { x }; // −0 → +0
+    let bits = x.to_bits();
+    f32::from_bits(if x >= 0.0 { bits + 1 } else { bits - 1 })
+}
+
+/// The next f32 below `x` (towards −∞); NaN and −∞ are returned unchanged.
+#[inline]
+pub fn next_float_down(x: f32) -> f32 {
+    -next_float_up(-x)
+}
+
+/// Moves `p`, a point computed on a triangle with [`error_scale`] `scale`, off
+/// the triangle's plane along the unit normal `n` (pointing to the side the
+/// new ray leaves from), far enough that a ray from the result never hits that
+/// triangle again, whatever its direction on `n`'s side; the caller then needs
+/// no epsilon in `t`. This is pbrt-v4's `OffsetRayOrigin` (Pharr, Jakob,
+/// Humphreys, *Physically Based Rendering*, 4th ed., §6.8.6) with a different
+/// error bound:
+///
+/// * the distance is `d = γ₁₆ · scale · ‖n‖₁`, i.e. the bound `γ₁₆·scale` on
+///   every coordinate's error, projected on `n` (pbrt's `Dot(Abs(n), pError)`);
+/// * pbrt then rounds every moved coordinate one more ulp away from `p`; here
+///   the bound absorbs that rounding instead (it is branch-free on the hot
+///   path): rounding to nearest never moves a coordinate back past `p`, and
+///   loses at most half an ulp of it, so the distance kept along `n` is at
+///   least `d − u·M·‖n‖₁ ≥ (15/16)·d`.
+///
+/// The two terms of `scale = M + κ·L` bound the two errors that could put a
+/// ray's computed intersection with its own triangle at `t > 0`: (1) the
+/// barycentric point `Σ bᵢpᵢ` is off the plane by up to `(γ₃ + γ₂)·M` per
+/// coordinate; (2) the watertight test works on the vertices relative to the
+/// origin (magnitude `L`), and its edge functions carry errors of order
+/// `γ·L²` against a determinant of `2·area`, so the barycentrics of the ray's
+/// foot are off by `γ·κ` and its `t` by `γ·κ·L`. Both, and the margin `d`,
+/// grow as `1/cosθ` for a ray at angle `θ` from the normal, so grazing rays
+/// are covered too. pbrt bounds only (1), from the point's own magnitude, and
+/// handles (2) with a conservative `t > δt` test in the intersector, which
+/// also drops true hits at tiny `t` (light leaks at concave corners);
+/// Wächter and Binder (Ray Tracing Gems, ch. 6), which this replaced, offset
+/// by 256 integer ulps of `p`, 16 mm at 10³ from the origin, and by a fixed
+/// 1/65536 near it, which is not scale-invariant (a quarter of a Cornell box
+/// scaled by 10⁻⁴). This bound is scale-invariant, and translation adds only
+/// the `M` term it must.
+#[inline(always)]
+pub fn offset_ray_origin(p: Vec3, scale: f32, n: Vec3) -> Vec3 {
+    p + n * (gamma(OFFSET_GAMMA_N) * scale * n.abs().element_sum())
+}
+
+/// The point at barycentrics `(b1, b2)` of triangle `(p0, p1, p2)`, as every
+/// kernel computes it; within [`offset_ray_origin`]'s error bound of the plane.
+#[inline(always)]
+pub fn surface_point(p0: Vec3, p1: Vec3, p2: Vec3, b1: f32, b2: f32) -> Vec3 {
+    p0 * (1.0 - b1 - b2) + p1 * b1 + p2 * b2
+}
+
+/// How far, in units of the shadow ray's length (its largest component), a
+/// shadow ray's end at least stays short of the light: see [`shadow_ray_to`].
+pub const SHADOW_END_SCALE: f32 = 8.0;
+
+/// A shadow ray from `origin` (already offset off its own surface) to the
+/// light point `q` (from [`spawn_point`]) on a triangle with [`error_scale`]
+/// `q_scale` and unit normal `q_normal` facing `origin`'s side. The ray ends
+/// at `t = 1` at `q` offset towards `origin`, so it stops short of the
+/// light's plane with no epsilon in `t`. The offset's scale is at least
+/// [`SHADOW_END_SCALE`] times the ray's length: the direction `end − origin`
+/// is rounded, so the ray's point at `t = 1` misses `end` by up to `u·|dir|`
+/// per component, and a margin of `16·8 = 128` such errors also keeps the end
+/// clear of the traversal's cull margin (`1 + 64u` in `t`), which would
+/// otherwise make every shadow ray visit the light's own leaf (about 20 %
+/// more work per shadow ray in the Cornell box, measured). The end moves by
+/// at most `~10⁻⁵` of the ray's length, an invisible bias of the visibility.
+#[inline]
+pub fn shadow_ray_to(origin: Vec3, q: Vec3, q_scale: f32, q_normal: Vec3) -> Ray {
+    let length = (q - origin).abs().max_element();
+    let end = offset_ray_origin(q, q_scale.max(SHADOW_END_SCALE * length), q_normal);
+    Ray {
+        origin,
+        dir: end - origin,
+        t_max: 1.0,
+    }
 }
