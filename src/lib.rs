@@ -20,4 +20,5 @@ pub mod lights;
 pub mod render;
 pub mod sampling;
 pub mod scene;
+pub mod stress;
 pub mod vk;

@@ -29,6 +29,8 @@ enum Command {
     /// The seed's part one: Riemann sums, Monte Carlo, stratification and
     /// importance sampling on Equations 3 and 5, against precise references.
     Integrate(hemi::integrate::cli::IntegrateArgs),
+    /// The numerical stress suite on every available backend (docs/stress.md).
+    Stress(StressArgs),
     /// List the Vulkan devices and whether each supports ray query.
     Info {
         #[arg(long)]
@@ -82,6 +84,66 @@ struct RenderArgs {
     /// Print a JSON report on stdout.
     #[arg(long)]
     json: bool,
+}
+
+#[derive(clap::Args)]
+struct StressArgs {
+    /// Smaller images and fewer cases: what `make test` runs.
+    #[arg(long)]
+    quick: bool,
+    /// Run only this check (repeatable): scale, leak, reintersect, energy, high-spp, models.
+    #[arg(long = "check")]
+    checks: Vec<String>,
+    /// The glTF sample models folder.
+    #[arg(long, default_value = "../shared/assets/gltf-samples")]
+    assets: PathBuf,
+    /// Worker threads for the CPU backend (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Print one JSON report on stdout instead of tables.
+    #[arg(long)]
+    json: bool,
+}
+
+fn cmd_stress(a: StressArgs) -> Result<()> {
+    let opts = hemi::stress::StressOptions {
+        quick: a.quick,
+        assets: a.assets,
+        threads: a.threads,
+        only: a.checks,
+    };
+    let json = a.json;
+    let report = hemi::stress::run(&opts, |c| {
+        if !json {
+            println!("{}", hemi::stress::format_check(c));
+        }
+    })
+    .map_err(|e| anyhow!(e))?;
+    if json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    } else {
+        println!(
+            "hemi stress {}: {} in {:.1} s on {}",
+            report.version,
+            if report.passed {
+                "all checks passed"
+            } else {
+                "FAILED"
+            },
+            report.seconds,
+            report.backends.join(", ")
+        );
+    }
+    if !report.passed {
+        let failed: Vec<String> = report
+            .checks
+            .iter()
+            .filter(|c| !c.passed)
+            .map(|c| format!("{} ({})", c.check, c.backend))
+            .collect();
+        bail!("stress checks failed: {}", failed.join(", "));
+    }
+    Ok(())
 }
 
 fn parse_seconds(s: &str) -> Result<f64, String> {
@@ -247,6 +309,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Render(a) => cmd_render(a),
         Command::Integrate(a) => hemi::integrate::cli::run(&a),
+        Command::Stress(a) => cmd_stress(a),
         Command::Info { json } => cmd_info(json),
     };
     match result {
