@@ -1242,3 +1242,53 @@ fn corrupted_files_never_panic() {
         }
     }
 }
+
+#[test]
+fn degenerate_triangles_are_dropped_by_kind_and_tiny_ones_kept() {
+    let t = Tmp::new();
+    let positions = [
+        [0.0, 0.0, 0.0],
+        [1.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0],
+        [1.0, 0.0, 0.0], // 3: the same point as 1
+        [2.0, 0.0, 0.0], // 4: collinear with 0 and 1
+        [f32::NAN, 0.0, 0.0],
+        [f32::INFINITY, 1.0, 0.0],
+        [1e19, 0.0, 1.0], // beyond MAX_COORDINATE
+        [1e-20, 0.0, 0.0],
+        [0.0, 1e-20, 0.0],
+    ];
+    let indices = [
+        0, 1, 2, // good
+        0, 0, 1, // repeated index
+        0, 1, 3, // repeated position
+        0, 1, 4, // zero area
+        0, 5, 2, // NaN
+        6, 1, 2, // infinity
+        0, 7, 2, // out of range
+        0, 8, 9, // tiny (area 5e-41) but traceable
+    ];
+    let s = t
+        .load("degenerate.gltf", &embedded_doc(&positions, &indices))
+        .unwrap();
+    assert_eq!(s.triangle_count(), 2, "{:?}", s.warnings);
+    let w = s
+        .warnings
+        .iter()
+        .find(|w| w.starts_with("dropped "))
+        .expect("a warning about dropped triangles");
+    for part in [
+        "dropped 6 degenerate",
+        "2 with NaN or infinite coordinates",
+        "1 with coordinates beyond",
+        "2 with a repeated vertex",
+        "1 of zero area",
+    ] {
+        assert!(w.contains(part), "'{part}' missing from: {w}");
+    }
+    // The tiny triangle's f32 cross product underflows; its f64 normal does not.
+    let ps = hemi::render::PreparedScene::new(s);
+    for n in &ps.tri_normal {
+        assert!((n.length() - 1.0).abs() < 1e-6, "normal {n:?}");
+    }
+}

@@ -24,7 +24,7 @@ use glam::Vec3;
 
 /// Interior origins for a mesh whose points within `r` of `c` are inside: the
 /// centre and points spread through the inner ball, deterministically.
-fn interior_points(c: Vec3, r: f32, n: usize) -> Vec<Vec3> {
+pub fn interior_points(c: Vec3, r: f32, n: usize) -> Vec<Vec3> {
     let mut out = vec![c];
     for i in 1..n {
         // A Fibonacci spiral at growing radii.
@@ -37,7 +37,8 @@ fn interior_points(c: Vec3, r: f32, n: usize) -> Vec<Vec3> {
     out
 }
 
-fn check_mesh(b: &dyn StressBackend, name: &str, mesh: &Mesh, origins: &[Vec3]) -> Case {
+/// One leak case: checks `mesh` closed, then traces from each of `origins`.
+pub fn check_mesh(b: &dyn StressBackend, name: &str, mesh: &Mesh, origins: &[Vec3]) -> Case {
     let mut case = Case::new(name);
     let top = super::scenes::topology(mesh);
     case.fig("triangles", top.triangles as f64)
