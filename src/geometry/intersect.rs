@@ -11,10 +11,26 @@
 //!   (origin exactly on a slab plane) makes that axis unconstrained.
 //! * [`offset_ray_origin`]: pbrt-v4's `OffsetRayOrigin` (Pharr, Jakob and
 //!   Humphreys, PBR 4th ed., §6.8.6): a spawned ray's origin is moved off its
-//!   triangle along the geometric normal by a rounding-error bound, then one
-//!   more ulp away, so spawned rays need no epsilon in `t`. The bound is taken
-//!   from the triangle's vertex magnitudes (see the function for why, and why
-//!   not Wächter and Binder's integer-ulp offset, which this replaced).
+//!   triangle along the geometric normal by a rounding-error bound, so spawned
+//!   rays need no epsilon in `t`. The bound ([`error_scale`], precomputed as
+//!   [`TriErrors`]) is the vertices' magnitude plus a sliver term, not pbrt's
+//!   point magnitude; see the function for why, and why not Wächter and
+//!   Binder's integer-ulp offset (Ray Tracing Gems, ch. 6), which this replaced.
+//! * [`spawn_point`]: the hit point kept that bound inside its triangle's
+//!   edges, so that at a concave edge it cannot round past the neighbour's
+//!   plane (our addition; pbrt leaks there at a rate of order `u`).
+//! * [`shadow_ray_to`]: a shadow ray ending at `t = 1` at the light point
+//!   offset towards the shading point, so it hits neither the shading
+//!   triangle early nor the light's triangle late.
+//!
+//! Not done here: pbrt-v4's conservative `t > δt` test in the intersector. It
+//! would catch the sliver error that [`error_scale`]'s `κ·L` term covers
+//! instead, but it also rejects true hits at tiny `t`, which lets rays through
+//! walls at concave corners.
+//!
+//! The stress suite ([`crate::stress`]) checks all of this: zero escapes from
+//! closed meshes, zero self-hits over coordinates 10⁻⁸ … 10⁸ (with the margin
+//! of each bound measured by shrinking it), and scale invariance of renders.
 
 use super::Ray;
 use glam::{Vec3, Vec3A};
