@@ -83,7 +83,7 @@ layout(push_constant, std430) uniform Params {
 } params;
 
 layout(std430, set = 0, binding = B_ACCUM) buffer AccumBuf { vec4 accum[]; };
-layout(std430, set = 0, binding = B_RAY_COUNTS) buffer RayCountBuf { uint ray_counts[3]; };
+layout(std430, set = 0, binding = B_RAY_COUNTS) buffer RayCountBuf { uint ray_counts[4]; };
 layout(std430, set = 0, binding = B_POSITIONS) readonly buffer PositionBuf { float positions[]; };
 layout(std430, set = 0, binding = B_INDICES) readonly buffer IndexBuf { uint indices[]; };
 layout(std430, set = 0, binding = B_UV0) readonly buffer Uv0Buf { float uv0[]; };
@@ -105,6 +105,8 @@ layout(std430, set = 0, binding = B_CLUSTER_ORDER) readonly buffer ClusterOrderB
 layout(std430, set = 0, binding = B_CLUSTER_CDF) readonly buffer ClusterCdfBuf { float cluster_cdf[]; };
 layout(std430, set = 0, binding = B_CLUSTER_PMF) readonly buffer ClusterPmfBuf { float cluster_pmf[]; };
 layout(std430, set = 0, binding = B_DEBUG) buffer DebugBuf { float debug_out[]; };
+// GpuTriErrors: x = scale, yzw = inv_height (a vec4 array has Rust's 16-byte stride).
+layout(std430, set = 0, binding = B_TRI_ERRORS) readonly buffer TriErrorBuf { vec4 tri_errors[]; };
 
 vec3 position(uint v) { return vec3(positions[3u * v], positions[3u * v + 1u], positions[3u * v + 2u]); }
 vec3 triangle_normal(uint t) { return vec3(tri_normal[3u * t], tri_normal[3u * t + 1u], tri_normal[3u * t + 2u]); }

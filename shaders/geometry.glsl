@@ -1,6 +1,6 @@
 // Twin of src/geometry/intersect.rs: the watertight ray/triangle test (Woop,
 // Benthin and Wald, JCGT 2013), the conservative slab test (Ize 2013), and the
-// integer-ULP ray-origin offset (Wächter and Binder, Ray Tracing Gems ch. 6).
+// error-bound ray offsets and spawn points (pbrt-v4's OffsetRayOrigin).
 #ifndef HEMI_GEOMETRY_GLSL
 #define HEMI_GEOMETRY_GLSL
 
@@ -131,19 +131,62 @@ bool intersect_triangle(RayPrecomp r, vec3 p0, vec3 p1, vec3 p2, float t_max,
     return true;
 }
 
-// Moves p off its surface along n by a few ulps of p (an absolute amount near 0).
-vec3 offset_ray_origin(vec3 p, vec3 n) {
-    const float ORIGIN = 1.0 / 32.0;
-    const float FLOAT_SCALE = 1.0 / 65536.0;
-    const float INT_SCALE = 256.0;
-    vec3 o;
-    for (int k = 0; k < 3; k++) {
-        int of_i = int(INT_SCALE * n[k]);
-        int bits = floatBitsToInt(p[k]);
-        float moved = intBitsToFloat(p[k] < 0.0 ? bits - of_i : bits + of_i);
-        o[k] = abs(p[k]) < ORIGIN ? p[k] + FLOAT_SCALE * n[k] : moved;
+// gamma(OFFSET_GAMMA_N) of src/geometry/intersect.rs, u = 2⁻²⁴.
+const float OFFSET_U = float(OFFSET_GAMMA_N) * 5.9604645e-8;
+const float OFFSET_GAMMA = OFFSET_U / (1.0 - OFFSET_U);
+const float SHADOW_END_SCALE = 8.0;
+
+vec3 surface_point(vec3 p0, vec3 p1, vec3 p2, float b1, float b2) {
+    return p0 * (1.0 - b1 - b2) + p1 * b1 + p2 * b2;
+}
+
+// Lifts p off its surface along n by the triangle's error bound: γ·scale·|n|₁
+// (pbrt-v4's OffsetRayOrigin with the bound precomputed per triangle).
+vec3 offset_ray_origin(vec3 p, float scale, vec3 n) {
+    return p + n * (OFFSET_GAMMA * scale * (abs(n.x) + abs(n.y) + abs(n.z)));
+}
+
+// inset_barycentrics: moves (b0, b1, b2) to at least `floor` from each edge,
+// keeping its proportions; the centroid when the triangle has no room.
+vec2 inset_barycentrics(vec3 b, vec3 floor_b) {
+    float room = 1.0 - (floor_b.x + floor_b.y + floor_b.z);
+    if (!(room > 0.25)) {
+        return vec2(1.0 / 3.0);
     }
-    return o;
+    vec3 excess = max(b - floor_b, vec3(0.0));
+    float total = excess.x + excess.y + excess.z;
+    if (!(total > 0.0)) {
+        return vec2(1.0 / 3.0);
+    }
+    float w = room / total;
+    return vec2(floor_b.y + w * excess.y, floor_b.z + w * excess.z);
+}
+
+// The hit point kept the offset distance inside the triangle's edges, so a
+// spawned ray cannot start past a neighbouring wall at a concave corner.
+vec3 spawn_point(vec3 p0, vec3 p1, vec3 p2, float b1, float b2, vec4 errors) {
+    float d = OFFSET_GAMMA * errors.x;
+    vec3 floor_b = d * errors.yzw;
+    float b0 = 1.0 - b1 - b2;
+    if (b0 >= floor_b.x && b1 >= floor_b.y && b2 >= floor_b.z && floor_b.x + floor_b.y + floor_b.z < 0.75) {
+        return surface_point(p0, p1, p2, b1, b2);
+    }
+    vec2 b = inset_barycentrics(vec3(b0, b1, b2), floor_b);
+    return surface_point(p0, p1, p2, b.x, b.y);
+}
+
+// A shadow ray from `origin` to q lifted off its surface towards the shading
+// side, by an error bound at least SHADOW_END_SCALE × the ray's extent, so it
+// ends clear of the traversal's cull margin; t_max = 1.
+Ray shadow_ray_to(vec3 origin, vec3 q, float q_scale, vec3 q_normal) {
+    vec3 e = abs(q - origin);
+    float length_max = max(max(e.x, e.y), e.z);
+    vec3 end_p = offset_ray_origin(q, max(q_scale, SHADOW_END_SCALE * length_max), q_normal);
+    Ray r;
+    r.origin = origin;
+    r.dir = end_p - origin;
+    r.t_max = 1.0;
+    return r;
 }
 
 #endif

@@ -19,6 +19,10 @@ struct RayCounts {
     uint camera;
     uint bounce;
     uint shadow;
+    // A spawned ray that hit the triangle it left from, or a shadow ray
+    // blocked by either of its ends (RayCounts::self_hits). Light leaks need
+    // the scene's enclosure and are counted on the CPU only.
+    uint self_hits;
 };
 
 struct Shading {
@@ -83,7 +87,7 @@ Ray camera_ray(uint x, uint y, Rng rng) {
     return r;
 }
 
-vec3 sample_direct(Rng rng, uint bounce, vec3 hit_p, vec3 origin, vec3 n, vec3 albedo,
+vec3 sample_direct(Rng rng, uint bounce, uint tri, vec3 hit_p, vec3 origin, vec3 n, vec3 albedo,
                    inout RayCounts counts) {
     uint li;
     float pick_pmf;
@@ -112,14 +116,23 @@ vec3 sample_direct(Rng rng, uint bounce, vec3 hit_p, vec3 origin, vec3 n, vec3 a
     if (le == vec3(0.0)) {
         return vec3(0.0);
     }
+    // The shadow ray ends at the light point kept off the light's edges and
+    // lifted towards the shading point: it stops short of the light, no epsilon.
     vec3 ln = dot(light.normal, wi) < 0.0 ? light.normal : -light.normal;
-    vec3 target_p = offset_ray_origin(q, ln);
+    vec4 errors = tri_errors[light.tri];
+    vec3 end_p = spawn_point(light.p0, light.p0 + light.e1, light.p0 + light.e2, b.x, b.y, errors);
+    Ray shadow_ray = shadow_ray_to(origin, end_p, errors.x, ln);
+    // It must leave the shading surface and reach the light's emitting side
+    // (a coplanar light point passes the cosine tests by rounding alone).
+    if (!(dot(n, shadow_ray.dir) > 0.0 && dot(ln, shadow_ray.dir) < 0.0)) {
+        return vec3(0.0);
+    }
     counts.shadow++;
-    Ray shadow_ray;
-    shadow_ray.origin = origin;
-    shadow_ray.dir = target_p - origin;
-    shadow_ray.t_max = 1.0;
-    if (trace_occluded(shadow_ray)) {
+    uint blocker;
+    if (trace_occluder(shadow_ray, blocker)) {
+        if (blocker == tri || blocker == light.tri) {
+            counts.self_hits++;
+        }
         return vec3(0.0);
     }
     float pdf_solid_angle = pick_pmf * d2 / (light.area * cos_l);
@@ -135,6 +148,8 @@ vec3 trace_path(uint x, uint y, uint sample_index, inout RayCounts counts) {
     vec3 radiance = vec3(0.0);
     bool nee = params.estimator == ESTIMATOR_NEE && params.light_count > 0u;
     uint bounce = 0u;
+    // The triangle the current ray left from (none for the camera ray).
+    uint from_tri = 0xffffffffu;
     while (true) {
         Hit hit;
         if (!trace_closest(ray, hit)) {
@@ -142,6 +157,9 @@ vec3 trace_path(uint x, uint y, uint sample_index, inout RayCounts counts) {
                 radiance += beta * params.sky;
             }
             break;
+        }
+        if (hit.tri == from_tri) {
+            counts.self_hits++;
         }
         uint tri = hit.tri;
         vec3 ng = triangle_normal(tri);
@@ -157,10 +175,17 @@ vec3 trace_path(uint x, uint y, uint sample_index, inout RayCounts counts) {
         }
         vec3 n = front ? ng : -ng;
         uvec3 vi = uvec3(indices[3u * tri], indices[3u * tri + 1u], indices[3u * tri + 2u]);
-        vec3 hit_p = position(vi.x) * (1.0 - hit.b1 - hit.b2) + position(vi.y) * hit.b1 + position(vi.z) * hit.b2;
-        vec3 origin = offset_ray_origin(hit_p, n);
+        vec3 p0 = position(vi.x);
+        vec3 p1 = position(vi.y);
+        vec3 p2 = position(vi.z);
+        vec3 hit_p = surface_point(p0, p1, p2, hit.b1, hit.b2);
+        // Rays leave from the hit point kept off the edges and lifted off the
+        // plane by error bounds (no epsilon in t).
+        vec4 errors = tri_errors[tri];
+        vec3 spawn_p = spawn_point(p0, p1, p2, hit.b1, hit.b2, errors);
+        vec3 origin = offset_ray_origin(spawn_p, errors.x, n);
         if (nee) {
-            radiance += beta * sample_direct(rng, bounce, hit_p, origin, n, s.albedo, counts);
+            radiance += beta * sample_direct(rng, bounce, tri, hit_p, origin, n, s.albedo, counts);
         }
         vec3 t, b;
         frame_from_normal(n, t, b);
@@ -182,6 +207,7 @@ vec3 trace_path(uint x, uint y, uint sample_index, inout RayCounts counts) {
         ray.t_max = uintBitsToFloat(0x7f800000u);
         counts.bounce++;
         bounce++;
+        from_tri = tri;
     }
     return radiance;
 }

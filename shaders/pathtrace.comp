@@ -12,7 +12,7 @@ void main() {
     if (px.x >= params.width || px.y >= params.height || gl_GlobalInvocationID.y >= params.band_rows) {
         return;
     }
-    RayCounts counts = RayCounts(0u, 0u, 0u);
+    RayCounts counts = RayCounts(0u, 0u, 0u, 0u);
     vec3 sum = vec3(0.0);
     vec3 sum_sq = vec3(0.0);
     float nonfinite = 0.0;
@@ -31,4 +31,5 @@ void main() {
     atomicAdd(ray_counts[0], counts.camera);
     atomicAdd(ray_counts[1], counts.bounce);
     atomicAdd(ray_counts[2], counts.shadow);
+    atomicAdd(ray_counts[3], counts.self_hits);
 }

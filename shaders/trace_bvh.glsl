@@ -100,7 +100,9 @@ bool trace_closest(Ray ray, out Hit hit) {
     return found;
 }
 
-bool trace_occluded(Ray ray) {
+// Any hit with 0 < t < t_max (not necessarily the closest); `blocker` is its
+// triangle, for counting self-hits (Bvh::occluder).
+bool trace_occluder(Ray ray, out uint blocker) {
     const float INF = uintBitsToFloat(0x7f800000u);
     RayPrecomp pre = ray_precomp(ray);
     float t_max = ray.t_max;
@@ -119,6 +121,7 @@ bool trace_occluded(Ray ray) {
                 leaf_triangle(i, p0, p1, p2);
                 float t, b1, b2;
                 if (intersect_triangle(pre, p0, p1, p2, t_max, t, b1, b2)) {
+                    blocker = tri_order[i];
                     return true;
                 }
             }
@@ -144,6 +147,11 @@ bool trace_occluded(Ray ray) {
         node = stack_node[sp];
     }
     return false;
+}
+
+bool trace_occluded(Ray ray) {
+    uint blocker;
+    return trace_occluder(ray, blocker);
 }
 
 #endif

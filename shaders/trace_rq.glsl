@@ -40,14 +40,23 @@ bool trace_closest(Ray ray, out Hit hit) {
     return true;
 }
 
-bool trace_occluded(Ray ray) {
+bool trace_occluder(Ray ray, out uint blocker) {
     rayQueryEXT q;
     // Shadow rays only ask whether anything is in the way: stop at the first hit.
     rayQueryInitializeEXT(q, tlas, gl_RayFlagsOpaqueEXT | gl_RayFlagsTerminateOnFirstHitEXT, 0xFF,
                           ray.origin, 0.0, ray.dir, rq_t_max(ray.t_max));
     while (rayQueryProceedEXT(q)) {
     }
-    return rayQueryGetIntersectionTypeEXT(q, true) == gl_RayQueryCommittedIntersectionTriangleEXT;
+    if (rayQueryGetIntersectionTypeEXT(q, true) != gl_RayQueryCommittedIntersectionTriangleEXT) {
+        return false;
+    }
+    blocker = tri_order[uint(rayQueryGetIntersectionPrimitiveIndexEXT(q, true))];
+    return true;
+}
+
+bool trace_occluded(Ray ray) {
+    uint blocker;
+    return trace_occluder(ray, blocker);
 }
 
 #endif

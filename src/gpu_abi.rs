@@ -23,7 +23,7 @@ pub const WORKGROUP_Y: u32 = 8;
 pub mod binding {
     /// Per pixel: `vec4(sum.rgb, non-finite count)`, `vec4(sum_sq.rgb, 0)` of one dispatch.
     pub const ACCUM: u32 = 0;
-    /// `uint[3]`: camera, bounce and shadow rays traced by one dispatch.
+    /// `uint[4]`: camera, bounce and shadow rays, and self-hits, of one dispatch.
     pub const RAY_COUNTS: u32 = 1;
     /// `float[3·V]` world-space positions.
     pub const POSITIONS: u32 = 2;
@@ -60,10 +60,12 @@ pub mod binding {
     pub const CLUSTER_PMF: u32 = 21;
     /// Conformance kernels only: what they write for the host to compare.
     pub const DEBUG: u32 = 22;
+    /// `vec4[T]`: [`super::GpuTriErrors`] of each triangle (the ray-offset error bounds).
+    pub const TRI_ERRORS: u32 = 23;
     /// Storage buffers are bindings `0..COUNT`.
-    pub const COUNT: u32 = 23;
+    pub const COUNT: u32 = 24;
     /// Ray query variant only: the top-level acceleration structure.
-    pub const TLAS: u32 = 23;
+    pub const TLAS: u32 = 24;
 }
 
 /// `GpuParams::estimator`.
@@ -166,6 +168,14 @@ pub struct GpuLight {
     pub _pad: u32,
 }
 
+/// [`crate::geometry::TriErrors`], read in GLSL as one `vec4` (scale, inv_height).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct GpuTriErrors {
+    pub scale: f32,
+    pub inv_height: [f32; 3],
+}
+
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
 pub struct GpuCluster {
@@ -236,6 +246,7 @@ assert_layout!(
     offset = 8,
     flags = 12
 );
+assert_layout!(GpuTriErrors, 16, scale = 0, inv_height = 4);
 assert_layout!(GpuNode, 32, min = 0, left_first = 12, max = 16, count = 28);
 assert_layout!(
     GpuLight,
@@ -369,6 +380,8 @@ pub fn glsl_defines() -> Vec<(String, String)> {
         ("B_CLUSTER_PMF", CLUSTER_PMF),
         ("B_DEBUG", DEBUG),
         ("B_TLAS", TLAS),
+        ("B_TRI_ERRORS", TRI_ERRORS),
+        ("OFFSET_GAMMA_N", crate::geometry::intersect::OFFSET_GAMMA_N),
         ("ESTIMATOR_NAIVE", ESTIMATOR_NAIVE),
         ("ESTIMATOR_NEE", ESTIMATOR_NEE),
         ("PICK_UNIFORM", PICK_UNIFORM),

@@ -26,4 +26,5 @@ pub mod render;
 pub mod sampling;
 pub mod scene;
 pub mod signals;
+pub mod stress;
 pub mod vk;

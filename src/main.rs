@@ -36,6 +36,8 @@ enum Command {
     Bench(hemi::bench::cli::BenchArgs),
     /// Write the scene as a Mitsuba 3 scene (XML, PLY meshes, EXR textures).
     ExportMitsuba(hemi::bench::cli::ExportArgs),
+    /// The numerical stress suite on every available backend (docs/stress.md).
+    Stress(StressArgs),
     /// List the Vulkan devices and whether each supports ray query.
     Info {
         #[arg(long)]
@@ -96,6 +98,66 @@ struct RenderArgs {
     /// Print a JSON report on stdout.
     #[arg(long)]
     json: bool,
+}
+
+#[derive(clap::Args)]
+struct StressArgs {
+    /// Smaller images and fewer cases: what `make test` runs.
+    #[arg(long)]
+    quick: bool,
+    /// Run only this check (repeatable): scale, leak, reintersect, energy, high-spp, models.
+    #[arg(long = "check")]
+    checks: Vec<String>,
+    /// The glTF sample models folder.
+    #[arg(long, default_value = "../shared/assets/gltf-samples")]
+    assets: PathBuf,
+    /// Worker threads for the CPU backend (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Print one JSON report on stdout instead of tables.
+    #[arg(long)]
+    json: bool,
+}
+
+fn cmd_stress(a: StressArgs) -> Result<()> {
+    let opts = hemi::stress::StressOptions {
+        quick: a.quick,
+        assets: a.assets,
+        threads: a.threads,
+        only: a.checks,
+    };
+    let json = a.json;
+    let report = hemi::stress::run(&opts, |c| {
+        if !json {
+            hemi::cli_io::out(&hemi::stress::format_check(c));
+        }
+    })
+    .map_err(|e| anyhow!(e))?;
+    if json {
+        hemi::cli_io::out(&serde_json::to_string_pretty(&report)?);
+    } else {
+        hemi::cli_io::out(&format!(
+            "hemi stress {}: {} in {:.1} s on {}",
+            report.version,
+            if report.passed {
+                "all checks passed"
+            } else {
+                "FAILED"
+            },
+            report.seconds,
+            report.backends.join(", ")
+        ));
+    }
+    if !report.passed {
+        let failed: Vec<String> = report
+            .checks
+            .iter()
+            .filter(|c| !c.passed)
+            .map(|c| format!("{} ({})", c.check, c.backend))
+            .collect();
+        bail!("stress checks failed: {}", failed.join(", "));
+    }
+    Ok(())
 }
 
 fn parse_seconds(s: &str) -> Result<f64, String> {
@@ -352,6 +414,7 @@ fn main() -> ExitCode {
         Command::Integrate(a) => hemi::integrate::cli::run(&a).map(|()| ExitCode::SUCCESS),
         Command::Bench(a) => hemi::bench::cli::run(&a).map(|()| ExitCode::SUCCESS),
         Command::ExportMitsuba(a) => hemi::bench::cli::export(&a).map(|()| ExitCode::SUCCESS),
+        Command::Stress(a) => cmd_stress(a).map(|()| ExitCode::SUCCESS),
         Command::Info { json } => cmd_info(json),
     };
     match result {

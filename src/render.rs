@@ -33,6 +33,8 @@ pub struct PreparedScene {
     pub lights: LightList,
     /// Unit geometric normal of each triangle's front face.
     pub tri_normal: Vec<Vec3>,
+    /// Each triangle's rounding-error figures, for spawning rays off it.
+    pub tri_errors: Vec<crate::geometry::TriErrors>,
     pub bvh_seconds: f64,
 }
 
@@ -46,7 +48,11 @@ impl PreparedScene {
         let bvh_seconds = start.elapsed().as_secs_f64();
         let tri_normal = tris
             .iter()
-            .map(|[a, b, c]| (*b - *a).cross(*c - *a).normalize_or_zero())
+            .map(|[a, b, c]| crate::scene::triangle_normal(*a, *b, *c))
+            .collect();
+        let tri_errors = tris
+            .iter()
+            .map(|[a, b, c]| crate::geometry::TriErrors::new(*a, *b, *c))
             .collect();
         let lights = LightList::build(&scene);
         PreparedScene {
@@ -54,6 +60,7 @@ impl PreparedScene {
             bvh,
             lights,
             tri_normal,
+            tri_errors,
             bvh_seconds,
         }
     }
@@ -246,7 +253,15 @@ pub struct RenderReport {
     pub triangles: usize,
     pub lights: usize,
     pub bvh: BvhStats,
+    /// Samples whose radiance was NaN or infinite (dropped from the image).
     pub nonfinite_samples: u64,
+    /// Spawned rays that hit their own triangle, or shadow rays blocked by
+    /// their own or the light's triangle (see `RayCounts::self_hits`).
+    pub self_hits: u64,
+    /// Rays that escaped the scene's enclosure through a closed face
+    /// (`Enclosure::is_leak`); `null` when the scene declares no enclosure
+    /// (glTF files).
+    pub light_leaks: Option<u64>,
     pub image_mean: f64,
     /// Vulkan only: where the set-up and render time went.
     pub gpu: Option<GpuReport>,
@@ -455,6 +470,14 @@ pub fn render(
         lights: ps.lights.len(),
         bvh: ps.bvh.stats(),
         nonfinite_samples: run.nonfinite_samples,
+        self_hits: rays.self_hits,
+        // Leaks are counted by the CPU kernel only (they need the enclosure).
+        light_leaks: ps
+            .scene
+            .enclosure
+            .as_ref()
+            .filter(|_| run.backend == "cpu")
+            .map(|_| rays.leaks),
         image_mean: acc.image_mean().0,
         gpu: run.gpu,
         warnings,

@@ -384,11 +384,13 @@ fn per_sample_radiance_matches_the_cpu() {
             let params = r.gpu_params(&ps, &kp);
             let (mut total, mut close) = (0u64, 0u64);
             let mut worst = 0f32;
+            let (mut cpu_rays, mut gpu_rays) = (RayCounts::default(), RayCounts::default());
             for sample in 0..4 {
                 let b = r.batch(&params, sample, 1).expect("dispatch");
+                gpu_rays.add(&b.rays);
                 for y in 0..s.height {
                     for x in 0..s.width {
-                        let cpu = trace_path(&ps, &kp, x, y, sample, &mut RayCounts::default());
+                        let cpu = trace_path(&ps, &kp, x, y, sample, &mut cpu_rays);
                         let g = &b.sums[(y * s.width + x) as usize];
                         let diff = (0..3)
                             .map(|c| (g[c] - cpu[c]).abs() / cpu[c].abs().max(1e-3))
@@ -408,9 +410,27 @@ fn per_sample_radiance_matches_the_cpu() {
             }
             let frac = close as f64 / total as f64;
             println!(
-                "{name}: {close}/{total} samples agree to 1e-3 relative ({:.3} %); the rest diverge (largest relative difference {worst:.3})",
+                "{name}: {close}/{total} samples agree to 1e-3 relative ({:.3} %); the rest diverge (largest relative difference {worst:.3}); rays CPU {cpu_rays:?}, GPU {gpu_rays:?}",
                 100.0 * frac
             );
+            if close == total {
+                // Every path took the same branches: the same rays, the same self-hits.
+                assert_eq!(
+                    (
+                        gpu_rays.camera,
+                        gpu_rays.bounce,
+                        gpu_rays.shadow,
+                        gpu_rays.self_hits
+                    ),
+                    (
+                        cpu_rays.camera,
+                        cpu_rays.bounce,
+                        cpu_rays.shadow,
+                        cpu_rays.self_hits
+                    ),
+                    "{name}: ray counts differ"
+                );
+            }
             // The rest take another branch: a bounce ray that grazes an edge
             // hits the neighbour, or a roulette draw lands within rounding of
             // its threshold, after which the paths are independent.

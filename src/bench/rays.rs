@@ -151,7 +151,7 @@ pub fn scene_rays(ps: &PreparedScene, width: u32, height: u32, n: usize) -> [Vec
                 let n = if ng.dot(cam.dir) < 0.0 { ng } else { -ng };
                 let [p0, p1, p2] = ps.scene.triangle(tri);
                 let hp = p0 * (1.0 - hit.b1 - hit.b2) + p1 * hit.b1 + p2 * hit.b2;
-                let origin = offset_ray_origin(hp, n);
+                let origin = offset_ray_origin(hp, ps.tri_errors[tri].scale, n);
                 let (t, b) = frame_from_normal(n);
                 let l = cosine_hemisphere(
                     rng.get(Dim::at(0, Dim::BSDF_U)),

@@ -315,6 +315,18 @@ impl VulkanRenderer {
             binding::TRI_NORMAL,
             storage(bytemuck::cast_slice(&tri_normal), "tri_normal")?,
         );
+        let tri_errors: Vec<GpuTriErrors> = ps
+            .tri_errors
+            .iter()
+            .map(|e| GpuTriErrors {
+                scale: e.scale,
+                inv_height: e.inv_height,
+            })
+            .collect();
+        put(
+            binding::TRI_ERRORS,
+            storage(bytemuck::cast_slice(&tri_errors), "tri_errors")?,
+        );
         put(
             binding::MATERIALS,
             storage(bytemuck::cast_slice(&materials(scene)), "materials")?,
@@ -610,11 +622,13 @@ impl VulkanRenderer {
             let t = Instant::now();
             let n = (w * rows) as usize * 32;
             sums.extend_from_slice(bytemuck::cast_slice::<u8, [f32; 8]>(&accum.mapped()?[..n]));
-            let c: Vec<u32> = bytemuck::pod_collect_to_vec(&self.ray_counts.mapped()?[..12]);
+            let c: Vec<u32> = bytemuck::pod_collect_to_vec(&self.ray_counts.mapped()?[..16]);
             rays.add(&RayCounts {
                 camera: c[0] as u64,
                 bounce: c[1] as u64,
                 shadow: c[2] as u64,
+                self_hits: c[3] as u64,
+                leaks: 0,
             });
             self.times.readback += t.elapsed().as_secs_f64();
             row += rows;
