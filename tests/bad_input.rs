@@ -333,7 +333,9 @@ fn infinite_positions() {
 #[test]
 fn vertex_far_beyond_the_rest() {
     // Found by tests/fuzz.rs: one finite but huge coordinate framed the
-    // automatic camera at infinity and rendered the sky alone.
+    // automatic camera at infinity and rendered the sky alone. Triangles with
+    // a coordinate beyond ±1e18 are now dropped as degenerate (the triangle
+    // test would overflow there), with a warning; the rest renders.
     let c = Case::new();
     let pos = [
         [0.0, 0.0, 0.0],
@@ -344,7 +346,30 @@ fn vertex_far_beyond_the_rest() {
         [1e30, 0.0, 1.0],
     ];
     let p = c.write_json("far.gltf", &positions_doc(&pos, &[0, 1, 2, 3, 4, 5]));
-    c.expect_failure(&p, &["far.gltf"], &["bounds", "too far to trace"]);
+    let o = c.render(&p, &[], &[]);
+    let err = stderr(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(
+        err.contains("beyond ±1e18") && err.contains("far.gltf"),
+        "{err}"
+    );
+}
+
+#[test]
+fn scene_spanning_more_than_the_traceable_extent() {
+    // Every coordinate is below 1e18, but the scene spans 1.8e18: refused.
+    let c = Case::new();
+    let (a, b) = (9e17f32, -9e17f32);
+    let pos = [
+        [a, 0.0, 0.0],
+        [a, a, 0.0],
+        [a, 0.0, a],
+        [b, 0.0, 0.0],
+        [b, b, 0.0],
+        [b, 0.0, b],
+    ];
+    let p = c.write_json("wide.gltf", &positions_doc(&pos, &[0, 1, 2, 3, 4, 5]));
+    c.expect_failure(&p, &["wide.gltf"], &["bounds", "too far to trace"]);
 }
 
 #[test]
