@@ -2,8 +2,10 @@
 //!
 //! Data flow: a scene file is loaded by [`scene::load`] into a flat [`scene::Scene`],
 //! [`bvh::Bvh::build`] builds a binned-SAH BVH over its triangles, and a backend
-//! ([`cpu`] today, Vulkan later) runs the estimator of [`cpu::kernel`] into an
-//! [`accum::Accumulator`], which [`image_io`] writes out.
+//! runs the estimator of [`cpu::kernel`] into an [`accum::Accumulator`], which
+//! [`image_io`] writes out: [`cpu`], or [`vk`] with the same kernel in GLSL
+//! (`shaders/`, ABI in [`gpu_abi`]) over the uploaded BVH or hardware
+//! acceleration structures. [`render::render`] is the entry point for both.
 //!
 //! `unsafe` is denied everywhere except in [`vk`], the one module that talks to the driver.
 #![deny(unsafe_code)]
