@@ -72,7 +72,7 @@ struct RenderArgs {
     #[arg(long, value_enum, default_value_t = LightPick::Power)]
     light_pick: LightPick,
     /// Uniform sky radiance R,G,B (default: 1,1,1 for scenes without emitters, none otherwise).
-    #[arg(long, value_parser = parse_rgb)]
+    #[arg(long, value_parser = hemi::cli_io::parse_rgb)]
     sky: Option<[f32; 3]>,
     /// cpu, vulkan, or auto (Vulkan where a device works, else the CPU, saying why).
     #[arg(long, value_enum, default_value_t = Backend::Cpu)]
@@ -174,23 +174,6 @@ fn parse_finite(s: &str) -> Result<f32, String> {
         Ok(v) if v.is_finite() => Ok(v),
         Ok(_) => Err("must be a finite number".into()),
         Err(_) => Err(format!("'{s}' is not a number")),
-    }
-}
-
-fn parse_rgb(s: &str) -> Result<[f32; 3], String> {
-    let parts: Vec<f32> = s
-        .split(',')
-        .map(|p| {
-            p.trim()
-                .parse::<f32>()
-                .map_err(|_| format!("'{p}' is not a number"))
-        })
-        .collect::<Result<_, _>>()?;
-    match parts.as_slice() {
-        [r, g, b] if parts.iter().all(|c| c.is_finite() && *c >= 0.0) => Ok([*r, *g, *b]),
-        [_, _, _] => Err("components must be finite and non-negative".into()),
-        [v] if v.is_finite() && *v >= 0.0 => Ok([*v; 3]),
-        _ => Err("expected R,G,B".into()),
     }
 }
 

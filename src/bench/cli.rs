@@ -13,22 +13,6 @@ pub enum Peer {
     Mitsuba,
 }
 
-fn parse_rgb(s: &str) -> Result<[f32; 3], String> {
-    let parts: Vec<f32> = s
-        .split(',')
-        .map(|p| {
-            p.trim()
-                .parse::<f32>()
-                .map_err(|_| format!("'{p}' is not a number"))
-        })
-        .collect::<Result<_, _>>()?;
-    match parts.as_slice() {
-        [r, g, b] if parts.iter().all(|c| c.is_finite() && *c >= 0.0) => Ok([*r, *g, *b]),
-        [v] if v.is_finite() && *v >= 0.0 => Ok([*v; 3]),
-        _ => Err("expected R,G,B (finite, non-negative)".into()),
-    }
-}
-
 /// Arguments of `hemi bench`.
 #[derive(clap::Args, Clone, Debug)]
 pub struct BenchArgs {
@@ -79,7 +63,7 @@ pub struct BenchArgs {
     #[arg(long, default_value_t = 64)]
     pub max_depth: u32,
     /// Uniform sky radiance R,G,B (default: white for scenes without emitters).
-    #[arg(long, value_parser = parse_rgb)]
+    #[arg(long, value_parser = crate::cli_io::parse_rgb)]
     pub sky: Option<[f32; 3]>,
     #[arg(long)]
     pub threads: Option<usize>,
@@ -218,7 +202,7 @@ pub struct ExportArgs {
     pub spp: u32,
     #[arg(long, default_value_t = 64)]
     pub max_depth: u32,
-    #[arg(long, value_parser = parse_rgb)]
+    #[arg(long, value_parser = crate::cli_io::parse_rgb)]
     pub sky: Option<[f32; 3]>,
     #[arg(long)]
     pub camera: Option<String>,
