@@ -9,26 +9,13 @@
 //! the binary sees.
 
 mod common;
+use common::{hemi_with as hemi, stderr};
 
 use common::gltf::{buffer, data_uri, doc, embedded_doc, sample, textured_doc, TRI};
 use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::time::{Duration, Instant};
-
-fn hemi(args: &[&str], env: &[(&str, &str)]) -> Output {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_hemi"));
-    // A panic, should there be one, prints its backtrace, which the checks reject.
-    c.args(args).env("RUST_BACKTRACE", "1");
-    for (k, v) in env {
-        c.env(k, v);
-    }
-    c.output().expect("run hemi")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
 
 /// Exit status `code`, exactly one line on stderr, an `hemi: error:` line
 /// containing every needle (case-insensitive), and no sign of a panic.

@@ -1,19 +1,9 @@
 //! `hemi bench` and `hemi export-mitsuba` end to end, on tiny sweeps.
 
+mod common;
+use common::{hemi, stderr};
+
 use std::path::Path;
-use std::process::{Command, Output};
-
-fn hemi(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_hemi"))
-        .args(args)
-        .env("RUST_BACKTRACE", "0")
-        .output()
-        .expect("run hemi")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
 
 #[test]
 fn a_tiny_bench_writes_csv_json_and_png_with_the_right_columns() {

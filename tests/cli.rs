@@ -2,21 +2,10 @@
 //! exit, one message naming the file and the problem, no panic, no output file).
 
 mod common;
+use common::{hemi, stderr};
 
 use std::path::Path;
 use std::process::{Command, Output};
-
-fn hemi(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_hemi"))
-        .args(args)
-        .env("RUST_BACKTRACE", "0")
-        .output()
-        .expect("run hemi")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
 
 fn assert_clean_failure(o: &Output, needles: &[&str]) {
     let err = stderr(o);

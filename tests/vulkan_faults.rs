@@ -7,12 +7,14 @@
 //!
 //! The library test is one `#[test]`, because the fault plan is process-wide.
 
+mod common;
+use common::hemi_with as hemi;
+
 use hemi::accum::Accumulator;
 use hemi::cpu::kernel::KernelParams;
 use hemi::render::{NoProgress, PreparedScene};
 use hemi::scene::builtin;
 use hemi::vk::{fault, Context, ContextOptions, VulkanRenderer};
-use std::process::Command;
 
 fn have_device() -> bool {
     fault::set(None);
@@ -110,15 +112,6 @@ fn injected_faults_fail_cleanly_and_leak_nothing() {
     }
     fault::set(None);
     try_render(&ps).expect("without a fault the same render works");
-}
-
-fn hemi(args: &[&str], env: &[(&str, &str)]) -> std::process::Output {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_hemi"));
-    c.args(args);
-    for (k, v) in env {
-        c.env(k, v);
-    }
-    c.output().expect("run hemi")
 }
 
 /// Loader variables that hide every driver, old and new spelling.

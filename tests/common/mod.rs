@@ -108,3 +108,22 @@ pub fn files_in(dir: &std::path::Path) -> Vec<String> {
     v.sort();
     v
 }
+
+/// Runs the `hemi` binary with `env` added. `RUST_BACKTRACE=1`, so that a
+/// panic, should there be one, prints a backtrace the checks reject.
+pub fn hemi_with(args: &[&str], env: &[(&str, &str)]) -> std::process::Output {
+    let mut c = std::process::Command::new(env!("CARGO_BIN_EXE_hemi"));
+    c.args(args).env("RUST_BACKTRACE", "1");
+    for (k, v) in env {
+        c.env(k, v);
+    }
+    c.output().expect("run hemi")
+}
+
+pub fn hemi(args: &[&str]) -> std::process::Output {
+    hemi_with(args, &[])
+}
+
+pub fn stderr(o: &std::process::Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
