@@ -169,6 +169,18 @@ impl CheckReport {
         self.cases.push(case);
     }
 
+    /// Adds cases whose per-pixel z-tests share one family: the Šidák
+    /// threshold for α = [`ALPHA`] over all `pixel_tests` of them decides each.
+    fn push_pixel_family(&mut self, pending: Vec<(Case, stats::PixelZ)>, pixel_tests: usize) {
+        let z_pixel = stats::sidak_critical_z(ALPHA, pixel_tests.max(1));
+        for (mut case, pz) in pending {
+            case.fig("max_pixel_z", pz.max_abs_z)
+                .fig("pixel_z_crit", z_pixel);
+            case.passed &= pz.max_abs_z < z_pixel && !pz.exact_mismatch;
+            self.push(case);
+        }
+    }
+
     pub fn case(&self, name: &str) -> Option<&Case> {
         self.cases.iter().find(|c| c.name == name)
     }

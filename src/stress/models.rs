@@ -79,12 +79,6 @@ pub fn run(b: &dyn StressBackend, o: &StressOptions) -> CheckReport {
         .require("unit_self_hits", r2.self_hits as f64, r2.self_hits == 0);
         pending.push((case, pz));
     }
-    let z_pixel = sidak_critical_z(ALPHA, pixel_tests.max(1));
-    for (mut case, pz) in pending {
-        case.fig("max_pixel_z", pz.max_abs_z)
-            .fig("pixel_z_crit", z_pixel);
-        case.passed &= pz.max_abs_z < z_pixel && !pz.exact_mismatch;
-        report.push(case);
-    }
+    report.push_pixel_family(pending, pixel_tests);
     report
 }

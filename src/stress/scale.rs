@@ -108,12 +108,6 @@ pub fn run(b: &dyn StressBackend, o: &StressOptions) -> CheckReport {
         }
         pending.push((case, pz));
     }
-    let z_pixel = sidak_critical_z(ALPHA, pixel_tests);
-    for (mut case, pz) in pending {
-        case.fig("max_pixel_z", pz.max_abs_z)
-            .fig("pixel_z_crit", z_pixel);
-        case.passed &= pz.max_abs_z < z_pixel && !pz.exact_mismatch;
-        report.push(case);
-    }
+    report.push_pixel_family(pending, pixel_tests);
     report
 }
