@@ -118,8 +118,9 @@ impl Closest {
         for g in groups(bvh, group, count) {
             let h = intersect_triangle4(rs, &g.p, g.lanes, self.t);
             if let Some(lane) = h.nearest() {
-                self.t = h.t[lane];
-                self.best = Some((g.first as usize + lane, h.b1[lane], h.b2[lane]));
+                let pick = |v: glam::Vec4| v.to_array()[lane];
+                self.t = pick(h.t);
+                self.best = Some((g.first as usize + lane, pick(h.b1), pick(h.b2)));
             }
         }
         ControlFlow::Continue(self.t)

@@ -86,8 +86,10 @@ impl RayPrecomp {
     pub fn new(ray: &Ray) -> RayPrecomp {
         let d = ray.dir;
         let kz = max_dim(d);
-        let mut kx = (kz + 1) % 3;
-        let mut ky = (kx + 1) % 3;
+        // The next axis, cyclically (a table: `% 3` costs a multiply per ray).
+        const NEXT: [usize; 3] = [1, 2, 0];
+        let mut kx = NEXT[kz];
+        let mut ky = NEXT[kx];
         if d[kz] < 0.0 {
             std::mem::swap(&mut kx, &mut ky);
         }
@@ -256,8 +258,8 @@ pub fn intersect_triangle(
 /// holds that coordinate of each lane's triangle.
 pub type Tri4Verts = [[Vec4; 3]; 3];
 
-/// What [`intersect_triangle4`] found: per lane `t` and the barycentrics of
-/// vertices 1 and 2, and the mask of the lanes hit.
+/// What [`intersect_triangle4`] found: per lane `t` (`+∞` in the lanes not
+/// hit) and the barycentrics of vertices 1 and 2, and the mask of the lanes hit.
 #[derive(Clone, Copy, Debug)]
 pub struct TriHits4 {
     pub t: Vec4,
@@ -274,17 +276,21 @@ impl TriHits4 {
         if self.mask == 0 {
             return None;
         }
-        let t = Vec4::select(mask_lanes(self.mask), self.t, Vec4::INFINITY);
-        let least = t.cmpeq(Vec4::splat(t.min_element())).bitmask() & self.mask;
+        let least = self.t.cmpeq(Vec4::splat(self.t.min_element())).bitmask() & self.mask;
         Some(least.trailing_zeros() as usize)
     }
 }
 
-/// The lanes set in the bit mask `m`, as a vector mask.
-#[inline(always)]
-fn mask_lanes(m: u32) -> glam::BVec4A {
-    glam::BVec4A::new(m & 1 != 0, m & 2 != 0, m & 4 != 0, m & 8 != 0)
-}
+/// The vector mask of each 4-bit lane mask.
+const LANE_MASKS: [glam::BVec4A; 16] = {
+    let mut m = [glam::BVec4A::FALSE; 16];
+    let mut i = 0;
+    while i < 16 {
+        m[i] = glam::BVec4A::new(i & 1 != 0, i & 2 != 0, i & 4 != 0, i & 8 != 0);
+        i += 1;
+    }
+    m
+};
 
 /// [`intersect_triangle`] for the four triangles `p`, of which the lanes in
 /// the bit mask `lanes` count. Every lane computes exactly what the scalar
@@ -321,11 +327,13 @@ pub fn intersect_triangle4(r: &RaySplat, p: &Tri4Verts, lanes: u32, t_max: f32) 
     let t = t_scaled * inv_det;
     let inside = t.cmpgt(zero) & t.cmplt(Vec4::splat(t_max));
     let miss = outside | det.cmpeq(zero) | behind;
+    let mask = (inside.bitmask() & !miss.bitmask()) & lanes;
+    let hit = inside & !miss & LANE_MASKS[lanes as usize & 15];
     TriHits4 {
-        t,
+        t: Vec4::select(hit, t, Vec4::INFINITY),
         b1: v * inv_det,
         b2: w * inv_det,
-        mask: (inside.bitmask() & !miss.bitmask()) & lanes,
+        mask,
     }
 }
 
@@ -333,7 +341,7 @@ pub fn intersect_triangle4(r: &RaySplat, p: &Tri4Verts, lanes: u32, t_max: f32) 
 #[cold]
 fn intersect_triangle4_scalar(r: &RaySplat, p: &Tri4Verts, lanes: u32, t_max: f32) -> TriHits4 {
     let mut out = TriHits4 {
-        t: Vec4::ZERO,
+        t: Vec4::INFINITY,
         b1: Vec4::ZERO,
         b2: Vec4::ZERO,
         mask: 0,
