@@ -56,6 +56,13 @@ def main():
         ap.error("--spp and --out are needed unless --serve")
 
     load_env()
+    # The JSON replies get the real stdout to themselves: Mitsuba's logger
+    # (warnings such as a sampler rounding its sample count) writes to file
+    # descriptor 1, which from here on goes to stderr.
+    sys.stdout.flush()
+    reply_out = os.fdopen(os.dup(1), "w")
+    os.dup2(2, 1)
+    sys.stdout = reply_out
     t0 = time.perf_counter()
     import drjit as dr
     import mitsuba as mi

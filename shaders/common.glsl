@@ -79,7 +79,7 @@ layout(push_constant, std430) uniform Params {
     uint vertex_colors;
     uint row_offset;
     uint band_rows;
-    uint pad0;
+    uint sampler_kind;
 } params;
 
 layout(std430, set = 0, binding = B_ACCUM) buffer AccumBuf { vec4 accum[]; };

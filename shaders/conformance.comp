@@ -13,7 +13,7 @@ void main() {
     }
     uint pixel = px.y * params.width + px.x;
     uint o = pixel * CONFORMANCE_STRIDE;
-    Rng rng = Rng(pixel, params.sample_base, params.seed);
+    Rng rng = Rng(pixel, params.sample_base, params.seed, params.sampler_kind);
     for (uint d = 0u; d < CONFORMANCE_RANDOMS; d++) {
         debug_out[o + d] = rng_get(rng, d);
     }

@@ -91,8 +91,9 @@ vec3 camera_direction(float px, float py) {
 }
 
 Ray camera_ray(uint x, uint y, Rng rng) {
-    float px = float(x) + rng_get(rng, DIM_PIXEL_X);
-    float py = float(y) + rng_get(rng, DIM_PIXEL_Y);
+    vec2 jitter = rng_get2(rng, DIM_PIXEL_X);
+    float px = float(x) + jitter.x;
+    float py = float(y) + jitter.y;
     Ray r;
     r.origin = params.cam_origin;
     r.dir = normalize(camera_direction(px, py));
@@ -110,8 +111,8 @@ vec3 sample_direct(Rng rng, uint bounce, uint tri, vec3 hit_p, vec3 origin, vec3
     }
     Light light = lights[li];
     vec2 b;
-    vec3 q = lights_sample_point(li, rng_get(rng, dim_at(bounce, DIM_LIGHT_U)),
-                                 rng_get(rng, dim_at(bounce, DIM_LIGHT_V)), b);
+    vec2 uv = rng_get2(rng, dim_at(bounce, DIM_LIGHT_U));
+    vec3 q = lights_sample_point(li, uv.x, uv.y, b);
     vec3 to_light = q - hit_p;
     float d2 = dot(to_light, to_light);
     if (!(d2 > 0.0)) {
@@ -162,7 +163,7 @@ vec3 sample_direct(Rng rng, uint bounce, uint tri, vec3 hit_p, vec3 origin, vec3
 
 vec3 trace_path(uint x, uint y, uint sample_index, inout RayCounts counts) {
     uint pixel = y * params.width + x;
-    Rng rng = Rng(pixel, sample_index, params.seed);
+    Rng rng = Rng(pixel, sample_index, params.seed, params.sampler_kind);
     Ray ray = camera_ray(x, y, rng);
     counts.camera++;
     vec3 beta = vec3(1.0);
@@ -214,8 +215,8 @@ vec3 trace_path(uint x, uint y, uint sample_index, inout RayCounts counts) {
         }
         vec3 t, b;
         frame_from_normal(n, t, b);
-        vec3 local = cosine_hemisphere(rng_get(rng, dim_at(bounce, DIM_BSDF_U)),
-                                       rng_get(rng, dim_at(bounce, DIM_BSDF_V)));
+        vec2 uv = rng_get2(rng, dim_at(bounce, DIM_BSDF_U));
+        vec3 local = cosine_hemisphere(uv.x, uv.y);
         vec3 dir = t * local.x + b * local.y + n * local.z;
         beta *= s.albedo;
         if (bounce + 1u >= RR_START_BOUNCE) {

@@ -76,6 +76,8 @@ pub mod binding {
 /// `GpuParams::estimator`.
 pub const ESTIMATOR_NAIVE: u32 = 0;
 pub const ESTIMATOR_NEE: u32 = 1;
+pub const SAMPLER_INDEPENDENT: u32 = crate::sampling::Sampler::Independent.gpu_id();
+pub const SAMPLER_SOBOL: u32 = crate::sampling::Sampler::Sobol.gpu_id();
 /// `GpuParams::light_pick`.
 pub const PICK_UNIFORM: u32 = 0;
 pub const PICK_POWER: u32 = 1;
@@ -123,7 +125,8 @@ pub struct GpuParams {
     /// exceed `maxStorageBufferRange` (128 MiB on lavapipe) go in bands.
     pub row_offset: u32,
     pub band_rows: u32,
-    pub _pad: u32,
+    /// `SAMPLER_INDEPENDENT` or `SAMPLER_SOBOL` ([`crate::sampling::Sampler`]).
+    pub sampler_kind: u32,
 }
 
 #[repr(C)]
@@ -252,7 +255,8 @@ assert_layout!(
     cluster_count = 108,
     vertex_colors = 112,
     row_offset = 116,
-    band_rows = 120
+    band_rows = 120,
+    sampler_kind = 124
 );
 assert_layout!(
     GpuTexRef,
@@ -350,7 +354,8 @@ pub const LAYOUTS: &[Layout] = &[
         cluster_count,
         vertex_colors,
         row_offset,
-        band_rows
+        band_rows,
+        sampler_kind
     ),
     layout!("TexRef", GpuTexRef, row0, row1, texture, texcoord),
     layout!(
@@ -430,6 +435,8 @@ pub fn glsl_defines() -> Vec<(String, String)> {
         ("OFFSET_GAMMA_N", crate::geometry::intersect::OFFSET_GAMMA_N),
         ("ESTIMATOR_NAIVE", ESTIMATOR_NAIVE),
         ("ESTIMATOR_NEE", ESTIMATOR_NEE),
+        ("SAMPLER_INDEPENDENT", SAMPLER_INDEPENDENT),
+        ("SAMPLER_SOBOL", SAMPLER_SOBOL),
         ("PICK_UNIFORM", PICK_UNIFORM),
         ("PICK_POWER", PICK_POWER),
         ("PICK_CONTRIBUTION", PICK_CONTRIBUTION),

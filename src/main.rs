@@ -6,6 +6,7 @@ use hemi::cpu::kernel::Estimator;
 use hemi::lights::LightPick;
 use hemi::limits::MemoryBudget;
 use hemi::render::{Accel, Backend, Cancel, Progress, RenderSettings, StopReason};
+use hemi::sampling::Sampler;
 use hemi::scene::{self, LoadOptions};
 use std::io::IsTerminal;
 use std::path::PathBuf;
@@ -73,6 +74,9 @@ struct RenderArgs {
     estimator: Estimator,
     #[arg(long, value_enum, default_value_t = LightPick::Power)]
     light_pick: LightPick,
+    /// Where the random numbers come from: Owen-scrambled Sobol (stratified) or independent.
+    #[arg(long, value_enum, default_value_t = Sampler::Sobol)]
+    sampler: Sampler,
     /// Uniform sky radiance R,G,B (default: 1,1,1 for scenes without emitters, none otherwise).
     #[arg(long, value_parser = hemi::cli_io::parse_rgb)]
     sky: Option<[f32; 3]>,
@@ -257,6 +261,7 @@ fn cmd_render(a: RenderArgs) -> Result<ExitCode> {
         max_depth: a.max_depth,
         estimator: a.estimator,
         light_pick: a.light_pick,
+        sampler: a.sampler,
         sky: a.sky,
         backend: a.backend,
         threads: a.threads,

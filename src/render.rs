@@ -16,6 +16,7 @@ use crate::accum::Accumulator;
 use crate::bvh::{Bvh, BvhStats};
 use crate::cpu::kernel::{Estimator, KernelParams, RayCounts};
 use crate::lights::{LightList, LightPick};
+use crate::sampling::Sampler;
 use crate::scene::Scene;
 use crate::specialize::{FeatureSet, SkipSet, Specialization, SpecializationReport};
 use glam::Vec3;
@@ -150,6 +151,8 @@ pub struct RenderSettings {
     pub max_depth: u32,
     pub estimator: Estimator,
     pub light_pick: LightPick,
+    /// Where the kernel's random dimensions come from ([`Sampler::Sobol`] by default).
+    pub sampler: Sampler,
     /// Sky radiance; `None` means "the default": white for scenes without emitters, none otherwise.
     pub sky: Option<[f32; 3]>,
     pub backend: Backend,
@@ -204,6 +207,7 @@ impl Default for RenderSettings {
             max_depth: 64,
             estimator: Estimator::Nee,
             light_pick: LightPick::Power,
+            sampler: Sampler::Sobol,
             sky: None,
             backend: Backend::Cpu,
             threads: None,
@@ -277,6 +281,7 @@ pub struct RenderReport {
     pub max_depth: u32,
     pub estimator: Estimator,
     pub light_pick: LightPick,
+    pub sampler: Sampler,
     pub sky: Option<[f32; 3]>,
     pub seconds: Seconds,
     pub rays: RayReport,
@@ -403,6 +408,7 @@ pub fn kernel_params(ps: &PreparedScene, settings: &RenderSettings) -> KernelPar
         estimator: settings.estimator,
         light_pick: settings.light_pick,
         sky: settings.effective_sky(&ps.scene).map(Vec3::from),
+        sampler: settings.sampler,
         spec: Specialization::GENERAL,
     }
 }
@@ -548,6 +554,7 @@ fn report(
         max_depth: settings.max_depth,
         estimator: settings.estimator,
         light_pick: settings.light_pick,
+        sampler: settings.sampler,
         sky: settings.effective_sky(&ps.scene),
         seconds: Seconds {
             load: 0.0,

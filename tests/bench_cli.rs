@@ -35,7 +35,7 @@ fn a_tiny_bench_writes_csv_json_and_png_with_the_right_columns() {
         "s to target",
         "slope",
         "M samples/s",
-        "cpu/bvh/nee/power",
+        "cpu/bvh/nee/power/sobol",
         "M rays/s",
         "ms/Mtri",
     ] {
@@ -63,10 +63,10 @@ fn a_tiny_bench_writes_csv_json_and_png_with_the_right_columns() {
     assert_eq!(
         configs.into_iter().collect::<Vec<_>>(),
         vec![
-            "cpu/bvh/naive",
-            "cpu/bvh/nee/contribution",
-            "cpu/bvh/nee/power",
-            "cpu/bvh/nee/uniform"
+            "cpu/bvh/naive/sobol",
+            "cpu/bvh/nee/contribution/sobol",
+            "cpu/bvh/nee/power/sobol",
+            "cpu/bvh/nee/uniform/sobol"
         ]
     );
 

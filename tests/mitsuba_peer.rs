@@ -158,6 +158,7 @@ fn compare(spec: &str, hemi_spp: u32) {
             spp: PASS_SPP,
             max_depth: settings.max_depth,
             sky: settings.effective_sky(&ps.scene),
+            sampler: Default::default(),
         },
     )
     .unwrap();

@@ -346,3 +346,51 @@ fn textured_emitters_weight_lights_by_their_texels_without_bias() {
         "NEE with texel-weighted lights is biased: z = {z}"
     );
 }
+
+#[test]
+fn sobol_sampler_is_unbiased_and_beats_independent_samples_at_equal_spp() {
+    use hemi::sampling::Sampler;
+    let ps = prepared(builtin::cornell_box());
+    let with = |sampler: Sampler, spp: u32, seed: u32| {
+        render_acc(
+            &ps,
+            &RenderSettings {
+                sampler,
+                ..settings(24, 24, spp, seed)
+            },
+        )
+    };
+    // Unbiased: the stratified render against an independent reference,
+    // per pixel (the sobol side's variance is over-estimated, see
+    // `hemi::sampling::rng`, which makes this test conservative, not blind:
+    // a wrong mean still shows at 1024 spp).
+    let reference = with(Sampler::Independent, 4096, 99);
+    let sobol = with(Sampler::Sobol, 1024, 1);
+    let (min_p, threshold, worst) = pixel_z_min_p(&sobol, &reference, 0.01);
+    println!("sobol vs independent per-pixel z: min p = {min_p:.2e}, threshold {threshold:.2e}");
+    assert!(min_p > threshold, "pixel {worst} differs: p = {min_p}");
+    assert!(mean_z(&sobol, &reference).abs() < Z_MAX);
+    // Better: at 64 spp its squared error against the reference is lower,
+    // averaged over seeds (the reference's own noise is in both and small).
+    let mse = |acc: &hemi::accum::Accumulator| {
+        let (a, r) = (acc.mean(), reference.mean());
+        let sq = |(x, y): (&[f32; 3], &[f32; 3])| {
+            (0..3).map(|c| ((x[c] - y[c]) as f64).powi(2)).sum::<f64>()
+        };
+        a.iter().zip(&r).map(sq).sum::<f64>() / (3 * a.len()) as f64
+    };
+    let seeds = 1..=6u32;
+    let ind: f64 = seeds
+        .clone()
+        .map(|s| mse(&with(Sampler::Independent, 64, s)))
+        .sum();
+    let sob: f64 = seeds.map(|s| mse(&with(Sampler::Sobol, 64, 100 + s))).sum();
+    println!(
+        "64 spp MSE: independent {ind:.3e}, sobol {sob:.3e}, ratio {:.2}",
+        ind / sob
+    );
+    assert!(
+        ind > 1.25 * sob,
+        "sobol MSE {sob:.3e} not below independent {ind:.3e} / 1.25"
+    );
+}

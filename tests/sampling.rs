@@ -11,6 +11,7 @@ use hemi::sampling::rng::{rand_f32, SeqRng};
 use hemi::sampling::{
     cosine_hemisphere, cosine_hemisphere_pdf, frame_from_normal, uniform_triangle, Distribution1D,
 };
+use hemi::sampling::{Rng, Sampler};
 use std::f64::consts::PI;
 
 const P_MIN: f64 = 1e-4;
@@ -300,4 +301,159 @@ fn clustered_contribution_pick_keeps_every_light_reachable() {
     let (stat, df, pv) = chi2_test(&counts, &pmf);
     println!("clustered: chi2 = {stat:.1}, df = {df}, p = {pv:.3}");
     assert!(pv > P_MIN);
+}
+
+/// Whether `points` (2^m of them) form a (0,m,2)-net: for every split
+/// `m = a + b`, each cell of the 2^a × 2^b grid holds exactly one point.
+fn is_net(points: &[[f32; 2]], m: u32) -> Result<(), String> {
+    assert_eq!(points.len(), 1 << m);
+    for a in 0..=m {
+        let (nx, ny) = (1usize << a, 1usize << (m - a));
+        let mut seen = vec![false; nx * ny];
+        for p in points {
+            let (cx, cy) = ((p[0] * nx as f32) as usize, (p[1] * ny as f32) as usize);
+            let cell = &mut seen[cy * nx + cx];
+            if *cell {
+                return Err(format!("two points in cell ({cx}, {cy}) of {nx}x{ny}"));
+            }
+            *cell = true;
+        }
+    }
+    Ok(())
+}
+
+#[test]
+fn sobol_pairs_are_nets_at_every_power_of_two() {
+    // The stratification itself, exactly: the first 2^m samples of every pair
+    // of a pixel put one point in each elementary interval of area 2^-m.
+    for (pixel, seed) in [(0u32, 0u32), (1, 0), (12_345, 7), (u32::MAX, u32::MAX)] {
+        for dim in [0u32, 2, 4, 6, 38, 200] {
+            let rng = Rng::new(pixel, 0, seed, Sampler::Sobol);
+            for m in 0..=12u32 {
+                let points: Vec<[f32; 2]> = (0..1u32 << m)
+                    .map(|s| {
+                        let r = Rng { sample: s, ..rng };
+                        let p = r.get2(dim);
+                        // The pair is its two 1D values.
+                        assert_eq!(p, [r.get(dim), r.get(dim + 1)]);
+                        assert!(p.iter().all(|v| (0.0..1.0).contains(v)), "{p:?}");
+                        p
+                    })
+                    .collect();
+                is_net(&points, m).unwrap_or_else(|e| {
+                    panic!(
+                        "pixel {pixel} seed {seed} dims {dim},{}: first 2^{m}: {e}",
+                        dim + 1
+                    )
+                });
+            }
+        }
+    }
+    // The independent sampler is not stratified: 256 of its points are no net.
+    let points: Vec<[f32; 2]> = (0..256)
+        .map(|s| Rng::new(3, s, 0, Sampler::Independent).get2(0))
+        .collect();
+    assert!(is_net(&points, 8).is_err());
+}
+
+#[test]
+fn sobol_values_are_uniform_over_pixels_and_seeds() {
+    // Each value is an independent randomisation per pixel (and seed): for a
+    // fixed sample index, the pair over many pixels is uniform on the square.
+    let k = 16usize;
+    for (sample, dim, seed) in [(0u32, 0u32, 0u32), (5, 2, 1), (1000, 10, 2), (77, 4, 3)] {
+        let mut counts = vec![0u64; k * k];
+        for pixel in 0..100_000u32 {
+            let [a, b] = Rng::new(pixel, sample, seed, Sampler::Sobol).get2(dim);
+            counts[(a * k as f32) as usize * k + (b * k as f32) as usize] += 1;
+        }
+        let (stat, df, p) = chi2_test(&counts, &vec![1.0 / (k * k) as f64; k * k]);
+        println!(
+            "sobol sample {sample} dims {dim},{}: chi2 = {stat:.1}, df = {df}, p = {p:.3}",
+            dim + 1
+        );
+        assert!(p > P_MIN);
+    }
+    let mut counts = vec![0u64; k * k];
+    for seed in 0..100_000u32 {
+        let [a, b] = Rng::new(9, 3, seed, Sampler::Sobol).get2(6);
+        counts[(a * k as f32) as usize * k + (b * k as f32) as usize] += 1;
+    }
+    let (_, _, p) = chi2_test(&counts, &vec![1.0 / (k * k) as f64; k * k]);
+    assert!(p > P_MIN, "over seeds: p = {p}");
+}
+
+#[test]
+fn sobol_pairs_are_not_correlated_with_each_other() {
+    // Padding: within one pixel, values from different pairs (e.g. the pixel
+    // jitter and a bounce direction) must be unrelated. Each 1D marginal is
+    // stratified, so the joint histogram is at least as even as random; a
+    // shared shuffle or scramble puts every point on a few diagonals and the
+    // chi-square explodes. Only the upper tail is tested.
+    let k = 8usize;
+    let n = 4096u32;
+    for (pixel, da, db) in [
+        (0u32, 0u32, 2u32),
+        (1, 2, 4),
+        (2, 0, 3),
+        (3, 4, 5),
+        (4, 1, 20),
+        (5, 2, 8),
+    ] {
+        let mut counts = vec![0u64; k * k];
+        for s in 0..n {
+            let r = Rng::new(pixel, s, 11, Sampler::Sobol);
+            let (a, b) = (r.get(da), r.get(db));
+            counts[(a * k as f32) as usize * k + (b * k as f32) as usize] += 1;
+        }
+        let (stat, df, p) = chi2_test(&counts, &vec![1.0 / (k * k) as f64; k * k]);
+        println!("sobol dims {da} vs {db}: chi2 = {stat:.1}, df = {df}, p = {p:.3}");
+        assert!(p > P_MIN, "dims {da} and {db} correlated: chi2 {stat:.1}");
+    }
+    // The test has power: a pair against itself shifted (x, x + ½ mod 1) fails.
+    let mut counts = vec![0u64; k * k];
+    for s in 0..n {
+        let a = Rng::new(0, s, 11, Sampler::Sobol).get(0);
+        let b = (a + 0.5) % 1.0;
+        counts[(a * k as f32) as usize * k + (b * k as f32) as usize] += 1;
+    }
+    let (_, _, p) = chi2_test(&counts, &vec![1.0 / (k * k) as f64; k * k]);
+    assert!(p < 1e-12);
+}
+
+#[test]
+fn sobol_building_blocks_match_their_definitions() {
+    use hemi::sampling::rng::{laine_karras_permutation, nested_uniform_scramble, sobol1_reversed};
+    // The second Sobol dimension by its direction numbers (v₀ = ½,
+    // vₖ = vₖ₋₁ ⊕ vₖ₋₁/2), bit-reversed, against the superset-sum form.
+    let mut v = [0u32; 32];
+    v[0] = 1 << 31;
+    for k in 1..32 {
+        v[k] = v[k - 1] ^ (v[k - 1] >> 1);
+    }
+    let mut x = SeqRng::new(77, 1);
+    for i in (0..4096u32).chain((0..4096).map(|_| (x.next_f64() * 4_294_967_296.0) as u32)) {
+        let direct = (0..32)
+            .filter(|b| i >> b & 1 == 1)
+            .fold(0u32, |acc, b| acc ^ v[b]);
+        assert_eq!(sobol1_reversed(i), direct.reverse_bits(), "index {i}");
+    }
+    // Both scrambles are bijections, and each output bit depends only on
+    // the input bits on its more significant side (lower bits for the
+    // Laine-Karras form, higher bits for the nested scramble).
+    for seed in [0u32, 1, 0xdead_beef] {
+        let mut seen = std::collections::HashSet::new();
+        for i in 0..1u32 << 16 {
+            assert!(seen.insert(laine_karras_permutation(i, seed) & 0xffff));
+        }
+        for i in 0..1000u32 {
+            let x = i.wrapping_mul(0x9e37_79b9);
+            // Flipping bit 20 leaves bits 0..20 of the LK output alone.
+            let d = laine_karras_permutation(x, seed) ^ laine_karras_permutation(x ^ 1 << 20, seed);
+            assert_eq!(d & ((1 << 20) - 1), 0);
+            // Flipping bit 11 leaves bits 12..32 of the nested scramble alone.
+            let d = nested_uniform_scramble(x, seed) ^ nested_uniform_scramble(x ^ 1 << 11, seed);
+            assert_eq!(d >> 12, 0);
+        }
+    }
 }

@@ -22,7 +22,6 @@ use hemi::cpu::kernel::{trace_path, Estimator, KernelParams, RayCounts};
 use hemi::gpu_abi::{self, CONFORMANCE_RANDOMS, CONFORMANCE_STRIDE};
 use hemi::lights::LightPick;
 use hemi::render::{NoProgress, PreparedScene, RenderSettings};
-use hemi::sampling::rand_f32;
 use hemi::scene::{self, builtin, LoadOptions};
 use hemi::specialize::Specialization;
 use hemi::vk::shaders::{compile, compile_unoptimized, Variant};
@@ -339,12 +338,12 @@ fn check_conformance_with(
             let pixel = y * s.width + x;
             let o = (pixel * CONFORMANCE_STRIDE) as usize;
             for d in 0..CONFORMANCE_RANDOMS {
-                let cpu = rand_f32(pixel, sample, d, s.seed);
+                let cpu = hemi::sampling::Rng::new(pixel, sample, s.seed, s.sampler).get(d);
                 if out[o + d as usize].to_bits() != cpu.to_bits() {
                     rand_mismatch += 1;
                 }
             }
-            let rng = hemi::sampling::Rng::new(pixel, sample, s.seed);
+            let rng = hemi::sampling::Rng::new(pixel, sample, s.seed, s.sampler);
             let ray = hemi::cpu::kernel::camera_ray(ps, &kp, x, y, &rng);
             let cpu = ps.bvh.intersect(&ray);
             let h = &out[o + CONFORMANCE_RANDOMS as usize..];
@@ -417,6 +416,12 @@ fn random_numbers_and_first_hits_match_the_cpu() {
     with_device("conformance", |ctx| {
         let cornell = prepared(builtin::cornell_box());
         check_conformance(ctx, "cornell", &cornell, &settings(128, 128, 1, 7));
+        // Both samplers' values, bit for bit (the default above is `sobol`).
+        let independent = RenderSettings {
+            sampler: hemi::sampling::Sampler::Independent,
+            ..settings(128, 128, 1, 7)
+        };
+        check_conformance(ctx, "cornell (independent)", &cornell, &independent);
         let toy = load("ToyCar/glTF/ToyCar.gltf");
         check_conformance(ctx, "ToyCar", &toy, &settings(128, 128, 1, 7));
     });

@@ -51,6 +51,7 @@ fn try_render(ps: &PreparedScene) -> Result<(), hemi::vk::VkError> {
             estimator: hemi::cpu::kernel::Estimator::Nee,
             light_pick: hemi::lights::LightPick::Power,
             sky: None,
+            sampler: hemi::sampling::Sampler::Sobol,
             spec: hemi::specialize::Specialization::GENERAL,
         };
         let mut acc = Accumulator::new(16, 16);

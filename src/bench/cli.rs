@@ -1,10 +1,12 @@
 //! `hemi bench` and `hemi export-mitsuba`: the command-line front ends of
 //! [`super::run`] and [`super::mitsuba::export`].
 
+use super::mitsuba::MitsubaSampler;
 use super::{Accel, BenchOptions, PeerOptions, RayOptions, ReferenceSource};
 use crate::cpu::kernel::Estimator;
 use crate::lights::LightPick;
 use crate::render::{Backend, RenderSettings};
+use crate::sampling::Sampler;
 use crate::scene::LoadOptions;
 use std::path::PathBuf;
 
@@ -61,6 +63,9 @@ pub struct BenchArgs {
         default_value = "uniform,power,contribution"
     )]
     pub light_pick: Vec<LightPick>,
+    /// Samplers to run, each a configuration of its own.
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "sobol")]
+    pub sampler: Vec<Sampler>,
     #[arg(long, default_value_t = 64)]
     pub max_depth: u32,
     /// Uniform sky radiance R,G,B (default: white for scenes without emitters).
@@ -83,6 +88,10 @@ pub struct BenchArgs {
     pub mitsuba_python: Option<PathBuf>,
     #[arg(long, default_value = "llvm_ad_rgb")]
     pub mitsuba_variant: String,
+    /// Mitsuba's sampler: `independent` to compare with hemi's `--sampler
+    /// independent`, `ldsampler` with hemi's `sobol`.
+    #[arg(long, value_enum, default_value_t = MitsubaSampler::Independent)]
+    pub mitsuba_sampler: MitsubaSampler,
     /// Print bench.json on stdout instead of the table.
     #[arg(long)]
     pub json: bool,
@@ -159,6 +168,7 @@ impl BenchArgs {
                 &self.accel,
                 &self.estimator,
                 &self.light_pick,
+                &self.sampler,
             ),
             threads: self.threads,
             target_rel_mse: self.target_rel_mse,
@@ -170,6 +180,7 @@ impl BenchArgs {
             peer: self.peer.map(|Peer::Mitsuba| PeerOptions {
                 python: self.mitsuba_python.clone(),
                 variant: self.mitsuba_variant.clone(),
+                sampler: self.mitsuba_sampler,
                 reference_spp,
             }),
             out: self.out.clone(),
@@ -215,6 +226,9 @@ pub struct ExportArgs {
     pub camera: Option<String>,
     #[arg(long)]
     pub allow_external_uris: bool,
+    /// Mitsuba's sampler plugin (`ldsampler` is the closest to hemi's `sobol`).
+    #[arg(long, value_enum, default_value_t = MitsubaSampler::Independent)]
+    pub sampler: MitsubaSampler,
 }
 
 pub fn export(a: &ExportArgs) -> anyhow::Result<()> {
@@ -244,6 +258,7 @@ pub fn export(a: &ExportArgs) -> anyhow::Result<()> {
             spp: a.spp,
             max_depth: a.max_depth,
             sky,
+            sampler: a.sampler,
         },
     )?;
     for w in &summary.warnings {

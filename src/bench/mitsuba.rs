@@ -50,6 +50,34 @@ pub struct ExportOptions {
     pub max_depth: u32,
     /// The sky actually rendered (after hemi's default rule), `None` for black.
     pub sky: Option<[f32; 3]>,
+    pub sampler: MitsubaSampler,
+}
+
+/// Mitsuba 3's sampler plugins. `independent` is plain Monte Carlo, like
+/// hemi's `--sampler independent`; `ldsampler` (Kollig and Keller's scrambled
+/// (0,2)-sequence, padded per pair of dimensions) is the closest to hemi's
+/// default `sobol`, so the fair comparisons are those two pairs.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum MitsubaSampler {
+    #[default]
+    Independent,
+    Stratified,
+    Multijitter,
+    Orthogonal,
+    Ldsampler,
+}
+
+impl MitsubaSampler {
+    pub const fn name(self) -> &'static str {
+        match self {
+            MitsubaSampler::Independent => "independent",
+            MitsubaSampler::Stratified => "stratified",
+            MitsubaSampler::Multijitter => "multijitter",
+            MitsubaSampler::Orthogonal => "orthogonal",
+            MitsubaSampler::Ldsampler => "ldsampler",
+        }
+    }
 }
 
 /// What was written.
@@ -196,7 +224,7 @@ pub fn export(scene: &Scene, dir: &Path, opts: &ExportOptions) -> anyhow::Result
          \x20   <transform name=\"to_world\">\n\
          \x20     <lookat origin=\"{}\" target=\"{}\" up=\"{}\"/>\n\
          \x20   </transform>\n\
-         \x20   <sampler type=\"independent\"><integer name=\"sample_count\" value=\"$spp\"/></sampler>\n\
+         \x20   <sampler type=\"{}\"><integer name=\"sample_count\" value=\"$spp\"/></sampler>\n\
          \x20   <film type=\"hdrfilm\">\n\
          \x20     <integer name=\"width\" value=\"$resx\"/>\n\
          \x20     <integer name=\"height\" value=\"$resy\"/>\n\
@@ -210,7 +238,8 @@ pub fn export(scene: &Scene, dir: &Path, opts: &ExportOptions) -> anyhow::Result
         far * 2.0,
         v3s(cam.origin),
         v3s(cam.origin + forward),
-        v3s(up)
+        v3s(up),
+        opts.sampler.name()
     );
     if let Some(sky) = opts.sky {
         if sky.iter().any(|&c| c > 0.0) {

@@ -28,6 +28,7 @@ use crate::accum::Accumulator;
 use crate::cpu::kernel::Estimator;
 use crate::lights::LightPick;
 use crate::render::{render, Backend, NoProgress, PreparedScene, RenderSettings};
+use crate::sampling::Sampler;
 use crate::scene::LoadOptions;
 use metrics::{error_metrics, fit_loglog, time_to_target, ErrorMetrics, LogLogFit, TimeToTarget};
 use serde::Serialize;
@@ -46,6 +47,7 @@ pub struct Config {
     pub accel: Accel,
     pub estimator: Estimator,
     pub light_pick: Option<LightPick>,
+    pub sampler: Sampler,
 }
 
 impl Config {
@@ -58,6 +60,7 @@ impl Config {
         if let Some(p) = self.light_pick {
             let _ = write!(s, "/{}", light_pick_name(p));
         }
+        let _ = write!(s, "/{}", self.sampler.name());
         s
     }
 }
@@ -70,12 +73,14 @@ pub fn light_pick_name(p: LightPick) -> &'static str {
     }
 }
 
-/// Every combination: NEE with each light pick, the naive estimator once.
+/// Every combination: NEE with each light pick, the naive estimator once,
+/// each with every sampler.
 pub fn configurations(
     backends: &[Backend],
     accels: &[Accel],
     estimators: &[Estimator],
     picks: &[LightPick],
+    samplers: &[Sampler],
 ) -> Vec<Config> {
     let mut v = Vec::new();
     for &backend in backends {
@@ -88,19 +93,18 @@ pub fn configurations(
         };
         for &accel in accels {
             for &estimator in estimators {
-                match estimator {
-                    Estimator::Naive => v.push(Config {
+                let picks: Vec<Option<LightPick>> = match estimator {
+                    Estimator::Naive => vec![None],
+                    Estimator::Nee => picks.iter().copied().map(Some).collect(),
+                };
+                for light_pick in picks {
+                    v.extend(samplers.iter().map(|&sampler| Config {
                         backend,
                         accel,
                         estimator,
-                        light_pick: None,
-                    }),
-                    Estimator::Nee => v.extend(picks.iter().map(|&p| Config {
-                        backend,
-                        accel,
-                        estimator,
-                        light_pick: Some(p),
-                    })),
+                        light_pick,
+                        sampler,
+                    }));
                 }
             }
         }
@@ -130,6 +134,7 @@ pub struct PeerOptions {
     /// The Python with Mitsuba (default: see [`mitsuba::locate`]).
     pub python: Option<PathBuf>,
     pub variant: String,
+    pub sampler: mitsuba::MitsubaSampler,
     /// The peer's own reference, rendered at this many spp.
     pub reference_spp: u32,
 }
@@ -163,6 +168,7 @@ pub struct Run {
     pub accel: String,
     pub estimator: String,
     pub light_pick: String,
+    pub sampler: String,
     pub seed: u32,
     pub spp: u32,
     /// Loading the scene (measured once per benchmark and repeated in every row).
@@ -181,12 +187,13 @@ pub struct Run {
     pub errors: ErrorMetrics,
 }
 
-pub const CSV_COLUMNS: [&str; 21] = [
+pub const CSV_COLUMNS: [&str; 22] = [
     "config",
     "backend",
     "accel",
     "estimator",
     "light_pick",
+    "sampler",
     "seed",
     "spp",
     "width",
@@ -236,6 +243,7 @@ pub struct ReferenceInfo {
 #[derive(Clone, Debug, Serialize)]
 pub struct PeerReport {
     pub name: String,
+    pub sampler: String,
     pub info: mitsuba::PeerInfo,
     pub export: mitsuba::ExportSummary,
     pub reference_spp: u32,
@@ -413,15 +421,20 @@ pub fn run(opts: &BenchOptions, log: &mut dyn FnMut(&str)) -> anyhow::Result<Ben
             (px, info)
         }
         ReferenceSource::Spp(n) => {
-            log(&format!("reference: hemi cpu/bvh/nee/power, {n} spp"));
+            // Independent samples, so that the per-pixel variance estimates
+            // the reference's own noise without the stratified sampler's bias.
+            log(&format!(
+                "reference: hemi cpu/bvh/nee/power/independent, {n} spp"
+            ));
             let s = RenderSettings {
                 spp: *n,
                 seed: 0x7e7e_7e7e,
+                sampler: Sampler::Independent,
                 ..base.clone()
             };
             let (acc, _) = render(&ps, &s, &mut NoProgress)?;
             let info = ReferenceInfo {
-                source: "hemi cpu/bvh/nee/power".into(),
+                source: "hemi cpu/bvh/nee/power/independent".into(),
                 spp: Some(*n),
                 seconds: t.elapsed().as_secs_f64(),
                 noise_rel_mse: Some(reference_noise_rel_mse(&acc)),
@@ -453,6 +466,7 @@ pub fn run(opts: &BenchOptions, log: &mut dyn FnMut(&str)) -> anyhow::Result<Ben
                 spp: 16,
                 max_depth: opts.max_depth,
                 sky,
+                sampler: p.sampler,
             },
         )?;
         warnings.extend(
@@ -477,7 +491,8 @@ pub fn run(opts: &BenchOptions, log: &mut dyn FnMut(&str)) -> anyhow::Result<Ben
         let reference_seconds = t.elapsed().as_secs_f64();
         crate::image_io::write_image(&opts.out.join("reference-mitsuba.exr"), w, h, &px, 0.0)?;
         peer_report = Some(PeerReport {
-            name: format!("mitsuba/{}", m.info.variant),
+            name: format!("mitsuba/{}/{}", m.info.variant, p.sampler.name()),
+            sampler: p.sampler.name().into(),
             info: m.info.clone(),
             export,
             reference_spp: p.reference_spp,
@@ -502,6 +517,7 @@ pub fn run(opts: &BenchOptions, log: &mut dyn FnMut(&str)) -> anyhow::Result<Ben
                     accel: c.accel,
                     estimator: c.estimator,
                     light_pick: c.light_pick.unwrap_or(LightPick::Power),
+                    sampler: c.sampler,
                     ..base.clone()
                 };
                 let t = Instant::now();
@@ -525,6 +541,7 @@ pub fn run(opts: &BenchOptions, log: &mut dyn FnMut(&str)) -> anyhow::Result<Ben
                     accel: c.accel.name().into(),
                     estimator: estimator_name(c.estimator).into(),
                     light_pick: c.light_pick.map(light_pick_name).unwrap_or("-").into(),
+                    sampler: c.sampler.name().into(),
                     seed,
                     spp,
                     load_s,
@@ -554,6 +571,7 @@ pub fn run(opts: &BenchOptions, log: &mut dyn FnMut(&str)) -> anyhow::Result<Ben
                     accel: "mitsuba".into(),
                     estimator: "path (MIS)".into(),
                     light_pick: "mitsuba".into(),
+                    sampler: pr.sampler.clone(),
                     seed,
                     spp,
                     load_s: pr.info.load,
@@ -660,12 +678,13 @@ pub fn to_csv(rep: &BenchReport) -> String {
         let e = &r.errors;
         let _ = writeln!(
             s,
-            "{},{},{},{},{},{},{},{},{},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.1},{:e},{:e},{:e},{:e},{:e}",
+            "{},{},{},{},{},{},{},{},{},{},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.1},{:e},{:e},{:e},{:e},{:e}",
             csv_field(&r.config),
             csv_field(&r.backend),
             csv_field(&r.accel),
             csv_field(&r.estimator),
             csv_field(&r.light_pick),
+            csv_field(&r.sampler),
             r.seed,
             r.spp,
             rep.width,
@@ -882,11 +901,19 @@ mod tests {
             &[Accel::Bvh],
             &[Estimator::Naive, Estimator::Nee],
             &[LightPick::Uniform, LightPick::Power],
+            &[Sampler::Sobol, Sampler::Independent],
         );
         let labels: Vec<String> = c.iter().map(Config::label).collect();
         assert_eq!(
             labels,
-            ["cpu/bvh/naive", "cpu/bvh/nee/uniform", "cpu/bvh/nee/power"]
+            [
+                "cpu/bvh/naive/sobol",
+                "cpu/bvh/naive/independent",
+                "cpu/bvh/nee/uniform/sobol",
+                "cpu/bvh/nee/uniform/independent",
+                "cpu/bvh/nee/power/sobol",
+                "cpu/bvh/nee/power/independent"
+            ]
         );
     }
 }

@@ -135,6 +135,7 @@ pub fn scene_rays(ps: &PreparedScene, width: u32, height: u32, n: usize) -> [Vec
         estimator: Estimator::Nee,
         light_pick: LightPick::Power,
         sky: None,
+        sampler: crate::sampling::Sampler::Independent,
         spec: crate::specialize::Specialization::GENERAL,
     };
     let pixels = (width as usize * height as usize).max(1);
@@ -144,7 +145,7 @@ pub fn scene_rays(ps: &PreparedScene, width: u32, height: u32, n: usize) -> [Vec
         .map(|i| {
             let (pixel, sample) = ((i % pixels) as u32, (i / pixels) as u32);
             let (x, y) = (pixel % width, pixel / width);
-            let rng = Rng::new(pixel, sample, p.seed);
+            let rng = Rng::new(pixel, sample, p.seed, p.sampler);
             let cam = camera_ray(ps, &p, x, y, &rng);
             let next = ps.bvh.intersect(&cam).map(|hit| {
                 let tri = hit.tri as usize;

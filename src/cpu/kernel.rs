@@ -22,7 +22,7 @@
 use crate::geometry::{offset_ray_origin, shadow_ray_to, spawn_point, surface_point, Ray};
 use crate::lights::LightPick;
 use crate::render::PreparedScene;
-use crate::sampling::{cosine_hemisphere, frame_from_normal, Dim, Rng};
+use crate::sampling::{cosine_hemisphere, frame_from_normal, Dim, Rng, Sampler};
 use crate::specialize::{Skip, Specialization};
 use glam::{Vec2, Vec3, Vec4Swizzles};
 use std::f32::consts::FRAC_1_PI;
@@ -46,6 +46,8 @@ pub struct KernelParams {
     pub estimator: Estimator,
     pub light_pick: LightPick,
     pub sky: Option<Vec3>,
+    /// Where the random dimensions come from.
+    pub sampler: Sampler,
     /// The skips this render uses ([`Specialization::GENERAL`] for none).
     pub spec: Specialization,
 }
@@ -179,8 +181,8 @@ fn shade<const S: u32>(
 /// The camera ray through pixel `(x, y)` for `sample`, jittered over the pixel (box filter).
 #[inline]
 pub fn camera_ray(ps: &PreparedScene, p: &KernelParams, x: u32, y: u32, rng: &Rng) -> Ray {
-    let px = x as f32 + rng.get(Dim::PIXEL_X);
-    let py = y as f32 + rng.get(Dim::PIXEL_Y);
+    let [jx, jy] = rng.get2(Dim::PIXEL_X);
+    let (px, py) = (x as f32 + jx, y as f32 + jy);
     Ray {
         origin: ps.scene.camera.origin,
         dir: ps
@@ -216,7 +218,7 @@ pub fn trace_path_with<const S: u32>(
     counts: &mut RayCounts,
 ) -> Vec3 {
     let pixel = y * p.width + x;
-    let rng = Rng::new(pixel, sample, p.seed);
+    let rng = Rng::new(pixel, sample, p.seed, p.sampler);
     let mut ray = camera_ray(ps, p, x, y, &rng);
     counts.camera += 1;
     let mut beta = Vec3::ONE;
@@ -277,10 +279,8 @@ pub fn trace_path_with<const S: u32>(
         }
 
         let (t, b) = frame_from_normal(n);
-        let local = cosine_hemisphere(
-            rng.get(Dim::at(bounce, Dim::BSDF_U)),
-            rng.get(Dim::at(bounce, Dim::BSDF_V)),
-        );
+        let [u, v] = rng.get2(Dim::at(bounce, Dim::BSDF_U));
+        let local = cosine_hemisphere(u, v);
         let dir = t * local.x + b * local.y + n * local.z;
         // f·cosθ/pdf = (albedo/π)·cosθ / (cosθ/π) = albedo.
         beta *= s.albedo;
@@ -336,11 +336,8 @@ pub fn sample_direct<const S: u32>(
         }
     };
     let light = &ps.lights.lights[li];
-    let (q, b) = ps.lights.sample_point(
-        li,
-        rng.get(Dim::at(bounce, Dim::LIGHT_U)),
-        rng.get(Dim::at(bounce, Dim::LIGHT_V)),
-    );
+    let [u, v] = rng.get2(Dim::at(bounce, Dim::LIGHT_U));
+    let (q, b) = ps.lights.sample_point(li, u, v);
     let to_light = q - hit_p;
     let d2 = to_light.length_squared();
     if !(d2 > 0.0) {

@@ -1,11 +1,58 @@
-//! Stateless, counter-based random numbers: every value is a pure function of
+//! Stateless, counter-based sample values: every value is a pure function of
 //! (pixel, sample, dimension, seed), so a render is the same whatever the thread
 //! count or tile order, and the GLSL twin (`shaders/rng.glsl`, same names)
 //! reproduces it bit for bit.
 //!
-//! The hash is `pcg4d` (Jarzynski and Olano, "Hash Functions for GPU Rendering",
-//! JCGT 2020). It is a bijection on `u32⁴`, so distinct (pixel, sample, dimension,
-//! seed) never alias to the same input state, unlike chains of 1D hashes.
+//! Two samplers ([`Sampler`], `--sampler`):
+//!
+//! * `independent`: one `pcg4d` hash per value (Jarzynski and Olano, "Hash
+//!   Functions for GPU Rendering", JCGT 2020). It is a bijection on `u32⁴`, so
+//!   distinct (pixel, sample, dimension, seed) never alias to the same input
+//!   state, unlike chains of 1D hashes. Plain Monte Carlo: error ∝ N^-½.
+//! * `sobol` (the default): the seed's stratification, taken to every power of
+//!   two at once. Dimensions go in pairs (`2k`, `2k+1`); each pair of a pixel
+//!   is the first two dimensions of the Sobol sequence (van der Corput and the
+//!   Pascal-matrix dimension: a (0,2)-sequence, so the first 2^m samples put one
+//!   point in every elementary interval of area 2^-m, for every m), with
+//!   hash-based Owen scrambling of each output and an Owen-scrambled sample
+//!   index per pair so that pairs are not correlated with each other ("padded"
+//!   sampling; Burley, "Practical Hash-based Owen Scrambling", JCGT 2020).
+//!   Scrambling keeps every value uniform on `[0, 1)`, so estimates stay
+//!   unbiased, and different pixels and seeds are independent randomisations.
+//!   Stratified integrands converge faster than N^-½ where they are smooth
+//!   (`BENCHMARKS.md` has the side-by-side errors).
+//!
+//! Stratification makes a pixel's samples negatively correlated, so their
+//! sample variance over-estimates the variance of their mean: standard errors
+//! computed as if the samples were independent are conservative under `sobol`.
+
+/// Which sequence the path kernel's random dimensions come from.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Sampler {
+    /// A fresh hash per value: plain Monte Carlo.
+    Independent,
+    /// Owen-scrambled Sobol (0,2)-sequences per pair of dimensions.
+    #[default]
+    Sobol,
+}
+
+impl Sampler {
+    /// The value the GPU parameters carry (`SAMPLER_*` in GLSL).
+    pub const fn gpu_id(self) -> u32 {
+        match self {
+            Sampler::Independent => 0,
+            Sampler::Sobol => 1,
+        }
+    }
+
+    pub const fn name(self) -> &'static str {
+        match self {
+            Sampler::Independent => "independent",
+            Sampler::Sobol => "sobol",
+        }
+    }
+}
 
 /// `pcg4d`: four rounds of multiply-add mixing, bijective on `u32⁴`.
 #[inline]
@@ -39,8 +86,91 @@ pub fn rand_f32(pixel: u32, sample: u32, dim: u32, seed: u32) -> f32 {
     u32_to_unit_f32(pcg4d([pixel, sample, dim, seed])[0])
 }
 
+/// A base-2 Owen scramble of the bits of `x` read from the least significant
+/// up: bit `k` of the result is bit `k` of `x` flipped by a pseudo-random
+/// function of `seed` and bits `0..k` (addition carries and products with even
+/// constants only move information upwards), so it is a bijection on `u32`.
+/// Constants from Burley (2020), after Laine and Karras.
+#[inline]
+pub fn laine_karras_permutation(mut x: u32, seed: u32) -> u32 {
+    x = x.wrapping_add(seed);
+    x ^= x.wrapping_mul(0x6c50_b47c);
+    x ^= x.wrapping_mul(0xb82f_1e52);
+    x ^= x.wrapping_mul(0xc7af_e638);
+    x ^= x.wrapping_mul(0x8d22_f6e6);
+    x
+}
+
+/// Owen scrambling of `x` read as a binary fraction (most significant bit
+/// first): each bit is flipped by a function of the bits above it.
+#[inline]
+pub fn nested_uniform_scramble(x: u32, seed: u32) -> u32 {
+    laine_karras_permutation(x.reverse_bits(), seed).reverse_bits()
+}
+
+/// The second Sobol dimension (generator: the Pascal matrix mod 2) of sample
+/// index `i`, bit-reversed: bit `k` of the result is the digit of weight
+/// 2^-(k+1). By Lucas's theorem that digit is the XOR of the index bits `b`
+/// whose set bits include `k`'s (`k & b == k`): a superset sum over the five
+/// bits of a bit position, five shift-and-mask steps.
+#[inline]
+pub fn sobol1_reversed(mut i: u32) -> u32 {
+    i ^= (i >> 1) & 0x5555_5555;
+    i ^= (i >> 2) & 0x3333_3333;
+    i ^= (i >> 4) & 0x0f0f_0f0f;
+    i ^= (i >> 8) & 0x00ff_00ff;
+    i ^= (i >> 16) & 0x0000_ffff;
+    i
+}
+
+/// Tag in the hash input that keeps the Sobol scrambling seeds apart from
+/// the independent sampler's values.
+const SOBOL_TAG: u32 = 0x736f_626c;
+
+/// The pair seeds for dimension pair `pair` of `pixel`: the index shuffle's,
+/// then the two outputs' scrambles.
+#[inline]
+fn sobol_seeds(pixel: u32, pair: u32, seed: u32) -> [u32; 4] {
+    pcg4d([pixel, pair, seed, SOBOL_TAG])
+}
+
+/// Bit-reversed Sobol digits of the shuffled index, Owen-scrambled, to `[0, 1)`.
+#[inline]
+fn scrambled_to_unit(reversed_digits: u32, seed: u32) -> f32 {
+    u32_to_unit_f32(laine_karras_permutation(reversed_digits, seed).reverse_bits())
+}
+
+/// The `sobol` sampler's value for one (pixel, sample, dimension) under `seed`.
+#[inline]
+pub fn sobol_f32(pixel: u32, sample: u32, dim: u32, seed: u32) -> f32 {
+    let h = sobol_seeds(pixel, dim >> 1, seed);
+    let i = nested_uniform_scramble(sample, h[0]);
+    if dim & 1 == 0 {
+        // van der Corput: the digits of weight 2^-(k+1) are the index's bit k.
+        scrambled_to_unit(i, h[1])
+    } else {
+        scrambled_to_unit(sobol1_reversed(i), h[2])
+    }
+}
+
+/// Both values of the pair `(dim, dim + 1)` (`dim` even) under the `sobol`
+/// sampler, the same as two [`sobol_f32`] calls at the cost of one shuffle.
+#[inline]
+pub fn sobol2_f32(pixel: u32, sample: u32, dim: u32, seed: u32) -> [f32; 2] {
+    debug_assert!(dim & 1 == 0, "pairs start at even dimensions");
+    let h = sobol_seeds(pixel, dim >> 1, seed);
+    let i = nested_uniform_scramble(sample, h[0]);
+    [
+        scrambled_to_unit(i, h[1]),
+        scrambled_to_unit(sobol1_reversed(i), h[2]),
+    ]
+}
+
 /// Where each random dimension of a path goes. Dimensions `0..2` jitter the
 /// pixel; every bounce then uses [`Dim::PER_BOUNCE`] consecutive dimensions.
+/// The 2D decisions (pixel, light point, bounce direction) start at even
+/// dimensions, so under `sobol` each is one stratified pair; the light pick
+/// and the roulette share the third pair of a vertex.
 pub struct Dim;
 
 impl Dim {
@@ -48,11 +178,11 @@ impl Dim {
     pub const PIXEL_Y: u32 = 1;
     pub const FIRST_BOUNCE: u32 = 2;
     pub const PER_BOUNCE: u32 = 6;
-    pub const LIGHT_PICK: u32 = 0;
-    pub const LIGHT_U: u32 = 1;
-    pub const LIGHT_V: u32 = 2;
-    pub const BSDF_U: u32 = 3;
-    pub const BSDF_V: u32 = 4;
+    pub const LIGHT_U: u32 = 0;
+    pub const LIGHT_V: u32 = 1;
+    pub const BSDF_U: u32 = 2;
+    pub const BSDF_V: u32 = 3;
+    pub const LIGHT_PICK: u32 = 4;
     pub const ROULETTE: u32 = 5;
 
     /// The dimension of `slot` at path vertex `bounce` (0 for the first hit).
@@ -62,27 +192,58 @@ impl Dim {
     }
 }
 
-/// A convenience view over [`rand_f32`] for one path: fixed pixel, sample and seed.
+/// The sample values of one path: fixed pixel, sample, seed and sampler.
 #[derive(Clone, Copy, Debug)]
 pub struct Rng {
     pub pixel: u32,
     pub sample: u32,
     pub seed: u32,
+    pub sampler: Sampler,
 }
+
+const _: () = assert!(
+    Dim::PIXEL_X % 2 == 0
+        && Dim::PIXEL_Y == Dim::PIXEL_X + 1
+        && Dim::FIRST_BOUNCE % 2 == 0
+        && Dim::PER_BOUNCE % 2 == 0
+        && Dim::LIGHT_U % 2 == 0
+        && Dim::LIGHT_V == Dim::LIGHT_U + 1
+        && Dim::BSDF_U % 2 == 0
+        && Dim::BSDF_V == Dim::BSDF_U + 1,
+    "every 2D decision is one aligned pair of dimensions"
+);
 
 impl Rng {
     #[inline]
-    pub fn new(pixel: u32, sample: u32, seed: u32) -> Rng {
+    pub fn new(pixel: u32, sample: u32, seed: u32, sampler: Sampler) -> Rng {
         Rng {
             pixel,
             sample,
             seed,
+            sampler,
         }
     }
 
+    /// The value of dimension `dim`.
     #[inline]
     pub fn get(&self, dim: u32) -> f32 {
-        rand_f32(self.pixel, self.sample, dim, self.seed)
+        match self.sampler {
+            Sampler::Independent => rand_f32(self.pixel, self.sample, dim, self.seed),
+            Sampler::Sobol => sobol_f32(self.pixel, self.sample, dim, self.seed),
+        }
+    }
+
+    /// The values of dimensions `dim` and `dim + 1` (`dim` even): one
+    /// stratified 2D point under `sobol`. Equal to two [`Rng::get`] calls.
+    #[inline]
+    pub fn get2(&self, dim: u32) -> [f32; 2] {
+        match self.sampler {
+            Sampler::Independent => [
+                rand_f32(self.pixel, self.sample, dim, self.seed),
+                rand_f32(self.pixel, self.sample, dim + 1, self.seed),
+            ],
+            Sampler::Sobol => sobol2_f32(self.pixel, self.sample, dim, self.seed),
+        }
     }
 }
 

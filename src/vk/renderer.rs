@@ -666,7 +666,7 @@ impl VulkanRenderer {
             vertex_colors: self.vertex_colors as u32,
             row_offset: 0,
             band_rows: p.height,
-            _pad: 0,
+            sampler_kind: p.sampler.gpu_id(),
         }
     }
 
