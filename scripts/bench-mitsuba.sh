@@ -2,17 +2,29 @@
 # hemi against Mitsuba 3 (llvm_ad_rgb) for BENCHMARKS.md: `hemi bench --peer
 # mitsuba` on the built-in Cornell box at 256x256 and on ToyCar (108,936
 # triangles, lit by a white sky), hemi's default estimator (NEE, power light
-# pick). Each run interleaves hemi and Mitsuba renders, so both see the same
-# machine load. Outputs: out/bench-cornell/ and out/bench-toycar/.
-# Usage: bash scripts/bench-mitsuba.sh   (installs Mitsuba first if missing)
+# pick), every backend (the CPU; Vulkan with the software BVH and with ray
+# query, on lavapipe here). Each scene runs twice, pairing like with like:
+# plain Monte Carlo (hemi --sampler independent, Mitsuba's independent) and
+# stratified (hemi's default sobol, Mitsuba's ldsampler). Each run interleaves
+# hemi's configurations and Mitsuba render by render, so all see the same
+# machine load. Outputs: out/bench-{cornell,toycar}-{independent,stratified}/.
+# Usage: bash scripts/bench-mitsuba.sh [cpu|cpu,vulkan]   (default cpu,vulkan;
+# installs Mitsuba first if missing)
 set -euo pipefail
 cd "$(dirname "$0")/.."
+BACKENDS=${1:-cpu,vulkan}
 bash scripts/setup-mitsuba.sh >/dev/null
 cargo build --release --quiet --bin hemi
 HEMI=./target/release/hemi
 TOYCAR=../shared/assets/gltf-samples/ToyCar/glTF/ToyCar.gltf
+COMMON=(--width 256 --height 256 --estimator nee --light-pick power --backend "$BACKENDS"
+        --accel bvh,rayquery --seeds 2 --spp-max 64 --peer mitsuba)
 set -x
-$HEMI bench builtin:cornell --width 256 --height 256 --estimator nee --light-pick power \
-  --spp-max 128 --seeds 3 --reference-spp 2048 --peer mitsuba --out out/bench-cornell
-$HEMI bench "$TOYCAR" --sky 1,1,1 --width 256 --height 256 --estimator nee --light-pick power \
-  --spp-max 64 --seeds 2 --reference-spp 1024 --peer mitsuba --out out/bench-toycar
+for pair in "independent independent" "sobol ldsampler"; do
+  set -- $pair
+  name=$([ "$1" = sobol ] && echo stratified || echo independent)
+  $HEMI bench builtin:cornell "${COMMON[@]}" --sampler "$1" --mitsuba-sampler "$2" \
+    --reference-spp 1024 --out "out/bench-cornell-$name"
+  $HEMI bench "$TOYCAR" --sky 1,1,1 "${COMMON[@]}" --sampler "$1" --mitsuba-sampler "$2" \
+    --reference-spp 1024 --out "out/bench-toycar-$name"
+done

@@ -95,34 +95,158 @@ fn pick_running_sum(sums: &[f32], u: f32) -> Option<(usize, f32, f32)> {
 /// The least weight of a textured light, relative to its texture's mean.
 pub const TEXTURED_FLOOR: f32 = 1e-3;
 
-/// Mean luminance of the emissive texture over triangle `t`, from a 4×4
-/// stratified set of barycentric points.
-fn textured_luminance(scene: &Scene, t: usize, tex: &crate::scene::TextureRef) -> f32 {
-    const K: usize = 4;
-    let [i0, i1, i2] = scene.indices[t].map(|i| i as usize);
-    let uvs = if tex.texcoord == 1 {
-        &scene.uv1
-    } else {
-        &scene.uv0
-    };
-    let (a, b, c) = (
-        Vec2::from(uvs[i0]),
-        Vec2::from(uvs[i1]),
-        Vec2::from(uvs[i2]),
-    );
-    let texture = &scene.textures[tex.texture as usize];
-    let mut sum = 0.0;
-    for i in 0..K {
-        for j in 0..K {
-            let w = crate::sampling::uniform_triangle(
-                (i as f32 + 0.5) / K as f32,
-                (j as f32 + 0.5) / K as f32,
-            );
-            let uv = a * (1.0 - w.x - w.y) + b * w.x + c * w.y;
-            sum += luminance(texture.sample(tex.transform(uv)).truncate());
+/// Texels summed one by one up to this many per footprint; beyond it, whole
+/// blocks of [`BLOCK`]² texels from a summed-area table.
+const DIRECT_TEXELS: i64 = 1024;
+const BLOCK: i64 = 16;
+
+/// The mean luminance of a texture over any texel rectangle, for weighting
+/// textured lights: direct sums for small rectangles, a summed-area table of
+/// [`BLOCK`]×[`BLOCK`] block sums (built on first use, 8 bytes per block, in
+/// f64 so that differences of large sums keep their precision) for large ones.
+/// Block sums cover a superset of the rectangle, so the mean stays
+/// conservative: every texel a triangle can read is in it.
+struct TexelMeans<'a> {
+    texture: &'a crate::scene::Texture,
+    blocks: std::cell::OnceCell<(usize, Vec<f64>)>,
+}
+
+impl<'a> TexelMeans<'a> {
+    fn new(texture: &'a crate::scene::Texture) -> Self {
+        TexelMeans {
+            texture,
+            blocks: std::cell::OnceCell::new(),
         }
     }
-    sum / (K * K) as f32
+
+    fn texel_lum(&self, x: i64, y: i64) -> f64 {
+        let t = self.texture.texels[y as usize * self.texture.width as usize + x as usize];
+        luminance(Vec3::new(t[0], t[1], t[2])) as f64
+    }
+
+    /// Summed-area table over blocks: entry `(by, bx)` sums blocks `< by, < bx`.
+    fn blocks(&self) -> &(usize, Vec<f64>) {
+        self.blocks.get_or_init(|| {
+            let (w, h) = (self.texture.width as i64, self.texture.height as i64);
+            let (bw, bh) = ((w + BLOCK - 1) / BLOCK, (h + BLOCK - 1) / BLOCK);
+            let stride = bw as usize + 1;
+            let mut sat = vec![0.0f64; stride * (bh as usize + 1)];
+            for by in 0..bh {
+                let mut row = 0.0;
+                for bx in 0..bw {
+                    let mut sum = 0.0;
+                    for y in by * BLOCK..((by + 1) * BLOCK).min(h) {
+                        for x in bx * BLOCK..((bx + 1) * BLOCK).min(w) {
+                            sum += self.texel_lum(x, y);
+                        }
+                    }
+                    row += sum;
+                    let (i, up) = (
+                        (by as usize + 1) * stride + bx as usize + 1,
+                        by as usize * stride + bx as usize + 1,
+                    );
+                    sat[i] = sat[up] + row;
+                }
+            }
+            (stride, sat)
+        })
+    }
+
+    /// Sum and texel count over `[x0, x1) × [y0, y1)` (inside the texture),
+    /// or over the blocks covering it.
+    fn rect(&self, (x0, x1): (i64, i64), (y0, y1): (i64, i64)) -> (f64, f64) {
+        if (x1 - x0) * (y1 - y0) <= DIRECT_TEXELS {
+            let mut sum = 0.0;
+            for y in y0..y1 {
+                for x in x0..x1 {
+                    sum += self.texel_lum(x, y);
+                }
+            }
+            return (sum, ((x1 - x0) * (y1 - y0)) as f64);
+        }
+        let (stride, sat) = self.blocks();
+        let (bx0, bx1) = (x0 / BLOCK, (x1 + BLOCK - 1) / BLOCK);
+        let (by0, by1) = (y0 / BLOCK, (y1 + BLOCK - 1) / BLOCK);
+        let at = |by: i64, bx: i64| sat[by as usize * stride + bx as usize];
+        let sum = at(by1, bx1) - at(by0, bx1) - at(by1, bx0) + at(by0, bx0);
+        let (w, h) = (self.texture.width as i64, self.texture.height as i64);
+        let count = ((bx1 * BLOCK).min(w) - bx0 * BLOCK) * ((by1 * BLOCK).min(h) - by0 * BLOCK);
+        (sum.max(0.0), count as f64)
+    }
+
+    /// Mean luminance over every texel a triangle with texture coordinates
+    /// `uvs` (after the texture transform) can read, wrap modes and bilinear
+    /// filtering included, with one texel of margin for rounding; `None` for
+    /// non-finite coordinates.
+    fn triangle_mean(&self, uvs: [Vec2; 3]) -> Option<f32> {
+        if !uvs.iter().all(|uv| uv.is_finite()) {
+            return None;
+        }
+        let lo = uvs[0].min(uvs[1]).min(uvs[2]);
+        let hi = uvs[0].max(uvs[1]).max(uvs[2]);
+        let t = self.texture;
+        let xs = axis_runs(lo.x, hi.x, t.width as i64, t.wrap_s);
+        let ys = axis_runs(lo.y, hi.y, t.height as i64, t.wrap_t);
+        let (mut sum, mut count) = (0.0, 0.0);
+        for &x in &xs {
+            for &y in &ys {
+                let (s, c) = self.rect(x, y);
+                sum += s;
+                count += c;
+            }
+        }
+        Some((sum / count.max(1.0)) as f32)
+    }
+}
+
+/// The texel index runs `[start, end)` along one axis of `n` texels that
+/// lookups at coordinates in `[lo, hi]` can read: bilinear filtering reads
+/// `floor(c·n − ½)` and the next texel, plus a margin of one texel each side;
+/// then the wrap mode maps indices into the texture (repeat: up to two runs;
+/// mirrored: the hull of what the run folds onto; clamp: clamped).
+fn axis_runs(lo: f32, hi: f32, n: i64, mode: crate::scene::WrapMode) -> Vec<(i64, i64)> {
+    use crate::scene::WrapMode;
+    // f64 then saturating casts: coordinates far outside the texture give
+    // runs longer than the axis, which cover all of it.
+    let i0 = ((lo as f64 * n as f64 - 0.5).floor() as i64).saturating_sub(1);
+    let i1 = ((hi as f64 * n as f64 - 0.5).floor() as i64).saturating_add(2);
+    let len = i1.saturating_sub(i0).saturating_add(1);
+    match mode {
+        WrapMode::ClampToEdge => vec![(i0.clamp(0, n - 1), i1.clamp(0, n - 1) + 1)],
+        _ if len >= n => vec![(0, n)],
+        WrapMode::Repeat => {
+            let s = i0.rem_euclid(n);
+            if s + len <= n {
+                vec![(s, s + len)]
+            } else {
+                vec![(s, n), (0, s + len - n)]
+            }
+        }
+        WrapMode::MirroredRepeat => {
+            let fold = |i: i64| {
+                let p = i.rem_euclid(2 * n);
+                if p < n {
+                    p
+                } else {
+                    2 * n - 1 - p
+                }
+            };
+            let (a, b) = (fold(i0), fold(i1));
+            let (mut lo, mut hi) = (a.min(b), a.max(b));
+            // A run shorter than the axis crosses at most one fold, at texel
+            // 0 (even multiples of n) or n − 1 (odd ones).
+            if i0.div_euclid(n) != i1.div_euclid(n) {
+                let edge = if i1.div_euclid(n).rem_euclid(2) == 0 {
+                    0
+                } else {
+                    n - 1
+                };
+                lo = lo.min(edge);
+                hi = hi.max(edge);
+            }
+            vec![(lo, hi + 1)]
+        }
+    }
 }
 
 impl LightList {
@@ -130,6 +254,7 @@ impl LightList {
         let mut lights = Vec::new();
         // Texture means are computed once per texture, not once per triangle.
         let mut tex_mean: Vec<Option<Vec3>> = vec![None; scene.textures.len()];
+        let footprints: Vec<TexelMeans> = scene.textures.iter().map(TexelMeans::new).collect();
         for (t, &m) in scene.tri_material.iter().enumerate() {
             let mat = &scene.materials[m as usize];
             if !mat.is_emissive() {
@@ -140,18 +265,27 @@ impl LightList {
             if let Some(tex) = &mat.emissive_texture {
                 let i = tex.texture as usize;
                 mean *= *tex_mean[i].get_or_insert_with(|| scene.textures[i].mean().truncate());
-                lum_estimate =
-                    Some(luminance(Vec3::from(mat.emission)) * textured_luminance(scene, t, tex));
+                let uvs = if tex.texcoord == 1 {
+                    &scene.uv1
+                } else {
+                    &scene.uv0
+                };
+                let uv = scene.indices[t].map(|v| tex.transform(Vec2::from(uvs[v as usize])));
+                lum_estimate = footprints[i]
+                    .triangle_mean(uv)
+                    .map(|m| luminance(Vec3::from(mat.emission)) * m);
             }
             let texture_lum = luminance(mean);
             if !(texture_lum > 0.0) {
                 continue;
             }
-            // A textured emitter is weighted by what its own texels emit, so NEE
-            // rarely picks the black parts of an emissive texture. Point samples
-            // can miss a bright spot, so the weight never falls below a small
-            // fraction of the whole texture's mean: no light that can emit ever
-            // gets probability zero.
+            // A textured emitter is weighted by the mean of every texel it can
+            // read, so NEE rarely picks the black parts of an emissive texture,
+            // and a bright spot inside a triangle is never missed (point samples
+            // of the texture missed them, and those triangles, picked at the
+            // floor weight, were fireflies: ToyCar's 8-spp relMSE varied 8× between
+            // seeds). The weight never falls below a small fraction of the whole
+            // texture's mean, so no light gets probability zero.
             let lum = lum_estimate.map_or(texture_lum, |e| e.max(TEXTURED_FLOOR * texture_lum));
             let [p0, p1, p2] = scene.triangle(t);
             // In f64: a tiny or huge triangle's f32 cross product under- or overflows.
@@ -343,5 +477,124 @@ impl LightList {
         let l = &self.lights[i];
         let b = crate::sampling::uniform_triangle(u, v);
         (l.p0 + b.x * l.e1 + b.y * l.e2, b)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::{Texture, WrapMode};
+
+    fn spot_texture(n: u32, spot: (u32, u32), wrap: WrapMode) -> Texture {
+        let mut texels = vec![[0.0f32, 0.0, 0.0, 1.0]; (n * n) as usize];
+        texels[(spot.1 * n + spot.0) as usize] = [100.0, 100.0, 100.0, 1.0];
+        Texture {
+            width: n,
+            height: n,
+            texels,
+            wrap_s: wrap,
+            wrap_t: wrap,
+            nearest: false,
+            name: "spot".into(),
+        }
+    }
+
+    #[test]
+    fn axis_runs_cover_every_texel_a_lookup_can_read() {
+        // Brute force: every texel index the bilinear lookup of `sample` can
+        // touch, for coordinates across the range, lies in the runs.
+        let n = 8i64;
+        for mode in [
+            WrapMode::Repeat,
+            WrapMode::MirroredRepeat,
+            WrapMode::ClampToEdge,
+        ] {
+            for (lo, hi) in [
+                (0.1f32, 0.2f32),
+                (0.9, 1.15),
+                (-0.3, -0.1),
+                (1.9, 2.2),
+                (-3.0, 5.0),
+                (0.0, 0.0),
+            ] {
+                let runs = axis_runs(lo, hi, n, mode);
+                let covered = |i: i64| runs.iter().any(|&(s, e)| (s..e).contains(&i));
+                assert!(
+                    runs.iter().all(|&(s, e)| 0 <= s && s < e && e <= n),
+                    "{mode:?} {runs:?}"
+                );
+                for k in 0..=200 {
+                    let c = lo + (hi - lo) * k as f32 / 200.0;
+                    let t = spot_texture(n as u32, (0, 0), mode);
+                    // Which texels does a lookup at c read? Probe with one
+                    // bright texel at a time.
+                    for i in 0..n {
+                        let mut probe = t.clone();
+                        probe.texels.iter_mut().for_each(|x| *x = [0.0; 4]);
+                        for y in 0..n {
+                            probe.texels[(y * n + i) as usize] = [1.0; 4];
+                        }
+                        if probe.sample(Vec2::new(c, 0.5)).x > 0.0 {
+                            assert!(
+                                covered(i),
+                                "{mode:?}: c = {c} reads texel {i}, runs {runs:?}"
+                            );
+                        }
+                    }
+                }
+            }
+        }
+        // Coordinates far outside the texture cover the whole axis.
+        assert_eq!(axis_runs(-1e30, 1e30, n, WrapMode::Repeat), vec![(0, n)]);
+        assert_eq!(axis_runs(0.9, 1.1, n, WrapMode::Repeat).len(), 2);
+    }
+
+    #[test]
+    fn a_bright_texel_inside_a_triangle_is_never_missed() {
+        // One 100-unit texel in a black texture inside a triangle: the
+        // footprint mean sees it wherever it is, summed texel by texel (small
+        // footprint) or through the blocks (large).
+        for (n, spot, uvs) in [
+            (
+                64u32,
+                (20u32, 9u32),
+                [
+                    Vec2::new(0.25, 0.1),
+                    Vec2::new(0.4, 0.1),
+                    Vec2::new(0.25, 0.2),
+                ],
+            ),
+            (
+                256,
+                (200, 37),
+                [
+                    Vec2::new(0.0, 0.0),
+                    Vec2::new(1.0, 0.0),
+                    Vec2::new(0.0, 1.0),
+                ],
+            ),
+        ] {
+            let t = spot_texture(n, spot, WrapMode::Repeat);
+            let m = TexelMeans::new(&t).triangle_mean(uvs).unwrap();
+            // The bright texel's luminance spread over at most the footprint.
+            assert!(m > 0.0, "missed: {m}");
+            let texels =
+                ((uvs[1].x - uvs[0].x) * n as f32 + 4.0) * ((uvs[2].y - uvs[0].y) * n as f32 + 4.0);
+            assert!(
+                m >= 100.0 / (texels * 1.5),
+                "n {n}: mean {m} below 100 / {texels}"
+            );
+        }
+        // The whole texture through the blocks is its exact mean.
+        let t = spot_texture(256, (3, 250), WrapMode::ClampToEdge);
+        let m = TexelMeans::new(&t)
+            .triangle_mean([
+                Vec2::new(-1.0, -1.0),
+                Vec2::new(2.0, -1.0),
+                Vec2::new(-1.0, 2.0),
+            ])
+            .unwrap();
+        assert!((m - 100.0 / 65536.0).abs() < 1e-9, "{m}");
+        assert_eq!(TexelMeans::new(&t).triangle_mean([Vec2::NAN; 3]), None);
     }
 }

@@ -101,6 +101,82 @@ fn a_tiny_bench_writes_csv_json_and_png_with_the_right_columns() {
 }
 
 #[test]
+fn ray_benchmarks_run_on_every_traversal_the_sweep_uses() {
+    // Both Vulkan traversals and the samplers as configurations of their own;
+    // the ray benchmark then traces its batches on each traversal, and the
+    // fractions hit agree with each other (the same rays, the same geometry).
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().display().to_string();
+    let o = hemi(&[
+        "bench",
+        "--width",
+        "16",
+        "--height",
+        "12",
+        "--spp-max",
+        "1",
+        "--seeds",
+        "1",
+        "--reference-spp",
+        "4",
+        "--rays",
+        "3000",
+        "--estimator",
+        "nee",
+        "--light-pick",
+        "power",
+        "--backend",
+        "cpu,vulkan",
+        "--accel",
+        "bvh,rayquery",
+        "--sampler",
+        "sobol,independent",
+        "--json",
+        "--out",
+        &out,
+    ]);
+    if !o.status.success() && std::env::var_os("CI").is_none() && stderr(&o).contains("Vulkan") {
+        println!("skipped: no Vulkan device here: {}", stderr(&o));
+        return;
+    }
+    assert!(o.status.success(), "{}", stderr(&o));
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let configs: Vec<&str> = j["summaries"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s["config"].as_str().unwrap())
+        .collect();
+    for c in [
+        "cpu/bvh/nee/power/sobol",
+        "cpu/bvh/nee/power/independent",
+        "vulkan/bvh/nee/power/sobol",
+        "vulkan/rayquery/nee/power/independent",
+    ] {
+        assert!(configs.contains(&c), "{c} missing from {configs:?}");
+    }
+    let rays = j["rays"]["backends"].as_array().unwrap();
+    let names: Vec<&str> = rays
+        .iter()
+        .map(|r| r["backend"].as_str().unwrap())
+        .collect();
+    assert_eq!(names, ["cpu", "vulkan-bvh", "vulkan-rayquery"]);
+    for k in ["camera", "bounce", "shadow"] {
+        let cpu = rays[0][k]["hit_fraction"].as_f64().unwrap();
+        for r in rays {
+            assert!(r[k]["rays_per_second"].as_f64().unwrap() > 0.0, "{k}: {r}");
+            let f = r[k]["hit_fraction"].as_f64().unwrap();
+            // Ray query on lavapipe is not watertight (docs/stress.md): allow 2 %.
+            assert!(
+                (f - cpu).abs() <= 0.02,
+                "{k}: {} hits {f}, cpu {cpu}",
+                r["backend"]
+            );
+        }
+    }
+}
+
+#[test]
 fn a_reference_file_is_used_and_checked() {
     let dir = tempfile::tempdir().unwrap();
     let refpath = dir.path().join("ref.exr");

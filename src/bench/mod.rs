@@ -503,6 +503,24 @@ pub fn run(opts: &BenchOptions, log: &mut dyn FnMut(&str)) -> anyhow::Result<Ben
         peer = Some(m);
     }
 
+    // One warm-up render per configuration, discarded: what a process pays
+    // once (a driver's shader compile into its disk cache, first-touch page
+    // faults, thread start-up) is not a cost of the first sweep point. Seen
+    // before this: lavapipe's first ToyCar render took 9.4 s, the next 0.2 s.
+    for c in &opts.configs {
+        let s = RenderSettings {
+            spp: 1,
+            seed: u32::MAX,
+            backend: c.backend,
+            accel: c.accel,
+            estimator: c.estimator,
+            light_pick: c.light_pick.unwrap_or(LightPick::Power),
+            sampler: c.sampler,
+            ..base.clone()
+        };
+        render(&ps, &s, &mut NoProgress)?;
+    }
+
     // The interleaved sweep.
     let mut runs = Vec::new();
     let total = opts.spp.len() * opts.seeds.len() * (opts.configs.len() + peer.is_some() as usize);
@@ -632,14 +650,40 @@ pub fn run(opts: &BenchOptions, log: &mut dyn FnMut(&str)) -> anyhow::Result<Ben
                 let sphere = rays::sphere(ro.synthetic_triangles);
                 builds.push(rays::build_bench("synthetic sphere", &sphere, &params, ro.repeats).0);
             }
-            let backends = Backend::available()
-                .into_iter()
-                .filter(|b| *b == Backend::Cpu)
-                .map(|_| rays::ray_bench(&ps, opts.width, opts.height, ro.rays))
-                .collect();
-            RaysReport { builds, backends }
+            // Every traversal the sweep ran, under the stress suite's names.
+            let mut names = Vec::new();
+            for c in &opts.configs {
+                let name = match (c.backend, c.accel) {
+                    (Backend::Cpu, _) => "cpu",
+                    (Backend::Vulkan | Backend::Auto, Accel::Rayquery) => "vulkan-rayquery",
+                    (Backend::Vulkan | Backend::Auto, _) => "vulkan-bvh",
+                };
+                if !names.iter().any(|n: &String| n == name) {
+                    names.push(name.to_string());
+                }
+            }
+            let found = crate::stress::backend::backends_with(
+                &crate::vk::ContextOptions::from_env(base.device.clone()),
+                &names,
+            )
+            .map_err(|e| anyhow::anyhow!("ray benchmark: {e}"))?;
+            let backends = found
+                .available
+                .iter()
+                .map(|b| rays::ray_bench(b.as_ref(), &ps, opts.width, opts.height, ro.rays))
+                .collect::<Result<Vec<_>, _>>()?;
+            anyhow::Ok((RaysReport { builds, backends }, found.missing))
         })
     });
+    let rays_report = match rays_report.transpose()? {
+        Some((report, missing)) => {
+            for m in &missing {
+                log(&format!("ray benchmark: {m}"));
+            }
+            Some(report)
+        }
+        None => None,
+    };
 
     Ok(BenchReport {
         version: crate::render::VERSION,
@@ -859,11 +903,12 @@ pub fn format_table(rep: &BenchReport) -> String {
             );
         }
         for rb in &rays.backends {
-            let _ = writeln!(
-                s,
-                "ray throughput ({}, {} threads):",
-                rb.backend, rb.threads
-            );
+            let on = if rb.threads > 0 {
+                format!("{} threads", rb.threads)
+            } else {
+                rb.device.clone()
+            };
+            let _ = writeln!(s, "ray throughput ({}, {on}):", rb.backend);
             for k in [&rb.camera, &rb.bounce, &rb.shadow] {
                 let _ = writeln!(
                     s,

@@ -9,11 +9,12 @@
 
 use crate::bvh::{BuildParams, Bvh};
 use crate::cpu::kernel::{camera_ray, Estimator, KernelParams};
-use crate::geometry::{offset_ray_origin, Ray};
+use crate::geometry::{offset_ray_origin, shadow_ray_to, spawn_point, Ray};
 use crate::lights::LightPick;
-use crate::render::PreparedScene;
+use crate::render::{PreparedScene, RenderError};
 use crate::sampling::rng::SeqRng;
 use crate::sampling::{cosine_hemisphere, frame_from_normal, Dim, Rng};
+use crate::stress::backend::StressBackend;
 use glam::Vec3;
 use rayon::prelude::*;
 use serde::Serialize;
@@ -115,7 +116,10 @@ pub struct RayKindBench {
 /// Ray throughput on one scene and backend.
 #[derive(Clone, Debug, Serialize)]
 pub struct RayBench {
-    pub backend: &'static str,
+    /// `cpu`, `vulkan-bvh` or `vulkan-rayquery` (the stress suite's names).
+    pub backend: String,
+    pub device: String,
+    /// Worker threads for the CPU; 0 for a Vulkan device.
     pub threads: usize,
     pub camera: RayKindBench,
     pub bounce: RayKindBench,
@@ -153,12 +157,19 @@ pub fn scene_rays(ps: &PreparedScene, width: u32, height: u32, n: usize) -> [Vec
                 let n = if ng.dot(cam.dir) < 0.0 { ng } else { -ng };
                 let [p0, p1, p2] = ps.scene.triangle(tri);
                 let hp = p0 * (1.0 - hit.b1 - hit.b2) + p1 * hit.b1 + p2 * hit.b2;
-                let origin = offset_ray_origin(hp, ps.tri_errors[tri].scale, n);
-                let (t, b) = frame_from_normal(n);
-                let l = cosine_hemisphere(
-                    rng.get(Dim::at(0, Dim::BSDF_U)),
-                    rng.get(Dim::at(0, Dim::BSDF_V)),
+                // Origins and shadow-ray ends as the path kernel makes them
+                // (`cpu::kernel::sample_direct`): off the edges, off the plane,
+                // and the shadow ray stopping short of the light, so that
+                // whether a ray is blocked does not hang on rounding at its end.
+                let errors = &ps.tri_errors[tri];
+                let origin = offset_ray_origin(
+                    spawn_point(p0, p1, p2, hit.b1, hit.b2, errors),
+                    errors.scale,
+                    n,
                 );
+                let (t, b) = frame_from_normal(n);
+                let [u, v] = rng.get2(Dim::at(0, Dim::BSDF_U));
+                let l = cosine_hemisphere(u, v);
                 let dir = t * l.x + b * l.y + n * l.z;
                 let bounce = Ray {
                     origin,
@@ -169,20 +180,21 @@ pub fn scene_rays(ps: &PreparedScene, width: u32, height: u32, n: usize) -> [Vec
                     .lights
                     .pick(LightPick::Power, hp, rng.get(Dim::at(0, Dim::LIGHT_PICK)))
                     .map(|(li, _)| {
-                        ps.lights
-                            .sample_point(
-                                li,
-                                rng.get(Dim::at(0, Dim::LIGHT_U)),
-                                rng.get(Dim::at(0, Dim::LIGHT_V)),
-                            )
-                            .0
+                        let [u, v] = rng.get2(Dim::at(0, Dim::LIGHT_U));
+                        let (q, bary) = ps.lights.sample_point(li, u, v);
+                        let light = &ps.lights.lights[li];
+                        let ln = if light.normal.dot(q - hp) < 0.0 {
+                            light.normal
+                        } else {
+                            -light.normal
+                        };
+                        let le = &ps.tri_errors[light.tri as usize];
+                        let (l1, l2) = (light.p0 + light.e1, light.p0 + light.e2);
+                        let end = spawn_point(light.p0, l1, l2, bary.x, bary.y, le);
+                        shadow_ray_to(origin, end, le.scale, ln)
                     });
                 let shadow = match light {
-                    Some(q) => Ray {
-                        origin,
-                        dir: q - origin,
-                        t_max: 1.0,
-                    },
+                    Some(r) => r,
                     None => Ray {
                         origin,
                         dir: dir * diag,
@@ -205,36 +217,62 @@ pub fn scene_rays(ps: &PreparedScene, width: u32, height: u32, n: usize) -> [Vec
     out
 }
 
-fn time_rays(
-    kind: &'static str,
-    rays: &[Ray],
-    trace: impl Fn(&Ray) -> bool + Sync,
-) -> RayKindBench {
+/// Camera, bounce and shadow ray throughput of `backend` on `ps` (about `n`
+/// rays of each kind; bounce and shadow rays exist only where camera rays
+/// hit). The CPU traces on its rayon pool; a Vulkan backend traces each set as
+/// batches through `shaders/raycast.comp` (the render kernel's traversal), so
+/// its figures include writing the rays to and reading the hits from device
+/// memory. A warm-up batch first uploads the scene and compiles the kernel.
+pub fn ray_bench(
+    backend: &dyn StressBackend,
+    ps: &PreparedScene,
+    width: u32,
+    height: u32,
+    n: usize,
+) -> Result<RayBench, RenderError> {
+    let [cam, bounce, shadow] = scene_rays(ps, width, height, n);
+    backend.closest(ps, &cam[..cam.len().min(4096)])?;
+    backend.occluded(ps, &shadow[..shadow.len().min(4096)])?;
+    let closest = |kind, rays: &[Ray]| -> Result<RayKindBench, RenderError> {
+        let t = Instant::now();
+        let hits = backend
+            .closest(ps, rays)?
+            .iter()
+            .filter(|h| h.is_some())
+            .count();
+        Ok(kind_bench(
+            kind,
+            rays.len(),
+            hits,
+            t.elapsed().as_secs_f64(),
+        ))
+    };
+    let camera = closest("camera", &cam)?;
+    let bounce = closest("bounce", &bounce)?;
     let t = Instant::now();
-    let hits = rays
-        .par_iter()
-        .with_min_len(256)
-        .filter(|r| trace(r))
+    let blocked = backend
+        .occluded(ps, &shadow)?
+        .iter()
+        .filter(|&&b| b)
         .count();
-    let seconds = t.elapsed().as_secs_f64();
-    RayKindBench {
-        kind,
-        rays: rays.len(),
-        seconds,
-        rays_per_second: rays.len() as f64 / seconds.max(1e-9),
-        hit_fraction: hits as f64 / rays.len().max(1) as f64,
-    }
+    let shadow = kind_bench("shadow", shadow.len(), blocked, t.elapsed().as_secs_f64());
+    let cpu = backend.name() == "cpu";
+    Ok(RayBench {
+        backend: backend.name(),
+        device: backend.device(),
+        threads: if cpu { rayon::current_num_threads() } else { 0 },
+        camera,
+        bounce,
+        shadow,
+    })
 }
 
-/// Camera, bounce and shadow ray throughput of the CPU BVH on `ps` (about `n`
-/// rays of each kind; bounce and shadow rays exist only where camera rays hit).
-pub fn ray_bench(ps: &PreparedScene, width: u32, height: u32, n: usize) -> RayBench {
-    let [cam, bounce, shadow] = scene_rays(ps, width, height, n);
-    RayBench {
-        backend: "cpu",
-        threads: rayon::current_num_threads(),
-        camera: time_rays("camera", &cam, |r| ps.bvh.intersect(r).is_some()),
-        bounce: time_rays("bounce", &bounce, |r| ps.bvh.intersect(r).is_some()),
-        shadow: time_rays("shadow", &shadow, |r| ps.bvh.occluded(r)),
+fn kind_bench(kind: &'static str, rays: usize, hits: usize, seconds: f64) -> RayKindBench {
+    RayKindBench {
+        kind,
+        rays,
+        seconds,
+        rays_per_second: rays as f64 / seconds.max(1e-9),
+        hit_fraction: hits as f64 / rays.max(1) as f64,
     }
 }
