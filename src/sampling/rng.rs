@@ -55,7 +55,7 @@ impl Sampler {
 }
 
 /// `pcg4d`: four rounds of multiply-add mixing, bijective on `u32⁴`.
-#[inline]
+#[inline(always)]
 pub fn pcg4d(mut v: [u32; 4]) -> [u32; 4] {
     for x in v.iter_mut() {
         *x = x.wrapping_mul(1664525).wrapping_add(1013904223);
@@ -75,13 +75,13 @@ pub fn pcg4d(mut v: [u32; 4]) -> [u32; 4] {
 }
 
 /// Top 24 bits of a hash to a float in `[0, 1)`: exactly representable, never 1.
-#[inline]
+#[inline(always)]
 pub fn u32_to_unit_f32(x: u32) -> f32 {
     (x >> 8) as f32 * (1.0 / 16_777_216.0)
 }
 
 /// The random number for one (pixel, sample, dimension) under `seed`.
-#[inline]
+#[inline(always)]
 pub fn rand_f32(pixel: u32, sample: u32, dim: u32, seed: u32) -> f32 {
     u32_to_unit_f32(pcg4d([pixel, sample, dim, seed])[0])
 }
@@ -91,7 +91,7 @@ pub fn rand_f32(pixel: u32, sample: u32, dim: u32, seed: u32) -> f32 {
 /// function of `seed` and bits `0..k` (addition carries and products with even
 /// constants only move information upwards), so it is a bijection on `u32`.
 /// Constants from Burley (2020), after Laine and Karras.
-#[inline]
+#[inline(always)]
 pub fn laine_karras_permutation(mut x: u32, seed: u32) -> u32 {
     x = x.wrapping_add(seed);
     x ^= x.wrapping_mul(0x6c50_b47c);
@@ -103,7 +103,7 @@ pub fn laine_karras_permutation(mut x: u32, seed: u32) -> u32 {
 
 /// Owen scrambling of `x` read as a binary fraction (most significant bit
 /// first): each bit is flipped by a function of the bits above it.
-#[inline]
+#[inline(always)]
 pub fn nested_uniform_scramble(x: u32, seed: u32) -> u32 {
     laine_karras_permutation(x.reverse_bits(), seed).reverse_bits()
 }
@@ -113,7 +113,7 @@ pub fn nested_uniform_scramble(x: u32, seed: u32) -> u32 {
 /// 2^-(k+1). By Lucas's theorem that digit is the XOR of the index bits `b`
 /// whose set bits include `k`'s (`k & b == k`): a superset sum over the five
 /// bits of a bit position, five shift-and-mask steps.
-#[inline]
+#[inline(always)]
 pub fn sobol1_reversed(mut i: u32) -> u32 {
     i ^= (i >> 1) & 0x5555_5555;
     i ^= (i >> 2) & 0x3333_3333;
@@ -129,19 +129,19 @@ const SOBOL_TAG: u32 = 0x736f_626c;
 
 /// The pair seeds for dimension pair `pair` of `pixel`: the index shuffle's,
 /// then the two outputs' scrambles.
-#[inline]
+#[inline(always)]
 fn sobol_seeds(pixel: u32, pair: u32, seed: u32) -> [u32; 4] {
     pcg4d([pixel, pair, seed, SOBOL_TAG])
 }
 
 /// Bit-reversed Sobol digits of the shuffled index, Owen-scrambled, to `[0, 1)`.
-#[inline]
+#[inline(always)]
 fn scrambled_to_unit(reversed_digits: u32, seed: u32) -> f32 {
     u32_to_unit_f32(laine_karras_permutation(reversed_digits, seed).reverse_bits())
 }
 
 /// The `sobol` sampler's value for one (pixel, sample, dimension) under `seed`.
-#[inline]
+#[inline(always)]
 pub fn sobol_f32(pixel: u32, sample: u32, dim: u32, seed: u32) -> f32 {
     let h = sobol_seeds(pixel, dim >> 1, seed);
     let i = nested_uniform_scramble(sample, h[0]);
@@ -155,7 +155,7 @@ pub fn sobol_f32(pixel: u32, sample: u32, dim: u32, seed: u32) -> f32 {
 
 /// Both values of the pair `(dim, dim + 1)` (`dim` even) under the `sobol`
 /// sampler, the same as two [`sobol_f32`] calls at the cost of one shuffle.
-#[inline]
+#[inline(always)]
 pub fn sobol2_f32(pixel: u32, sample: u32, dim: u32, seed: u32) -> [f32; 2] {
     debug_assert!(dim & 1 == 0, "pairs start at even dimensions");
     let h = sobol_seeds(pixel, dim >> 1, seed);
@@ -225,7 +225,7 @@ impl Rng {
     }
 
     /// The value of dimension `dim`.
-    #[inline]
+    #[inline(always)]
     pub fn get(&self, dim: u32) -> f32 {
         match self.sampler {
             Sampler::Independent => rand_f32(self.pixel, self.sample, dim, self.seed),
@@ -235,7 +235,7 @@ impl Rng {
 
     /// The values of dimensions `dim` and `dim + 1` (`dim` even): one
     /// stratified 2D point under `sobol`. Equal to two [`Rng::get`] calls.
-    #[inline]
+    #[inline(always)]
     pub fn get2(&self, dim: u32) -> [f32; 2] {
         match self.sampler {
             Sampler::Independent => [
