@@ -51,6 +51,20 @@ pub struct Config {
 }
 
 impl Config {
+    /// `base` rendered as this configuration, at `spp` with `seed`.
+    pub fn settings(&self, base: &RenderSettings, spp: u32, seed: u32) -> RenderSettings {
+        RenderSettings {
+            spp,
+            seed,
+            backend: self.backend,
+            accel: self.accel,
+            estimator: self.estimator,
+            light_pick: self.light_pick.unwrap_or(LightPick::Power),
+            sampler: self.sampler,
+            ..base.clone()
+        }
+    }
+
     pub fn label(&self) -> String {
         let est = match self.estimator {
             Estimator::Naive => "naive",
@@ -508,17 +522,7 @@ pub fn run(opts: &BenchOptions, log: &mut dyn FnMut(&str)) -> anyhow::Result<Ben
     // faults, thread start-up) is not a cost of the first sweep point. Seen
     // before this: lavapipe's first ToyCar render took 9.4 s, the next 0.2 s.
     for c in &opts.configs {
-        let s = RenderSettings {
-            spp: 1,
-            seed: u32::MAX,
-            backend: c.backend,
-            accel: c.accel,
-            estimator: c.estimator,
-            light_pick: c.light_pick.unwrap_or(LightPick::Power),
-            sampler: c.sampler,
-            ..base.clone()
-        };
-        render(&ps, &s, &mut NoProgress)?;
+        render(&ps, &c.settings(&base, 1, u32::MAX), &mut NoProgress)?;
     }
 
     // The interleaved sweep.
@@ -528,16 +532,7 @@ pub fn run(opts: &BenchOptions, log: &mut dyn FnMut(&str)) -> anyhow::Result<Ben
     for &spp in &opts.spp {
         for &seed in &opts.seeds {
             for c in &opts.configs {
-                let s = RenderSettings {
-                    spp,
-                    seed,
-                    backend: c.backend,
-                    accel: c.accel,
-                    estimator: c.estimator,
-                    light_pick: c.light_pick.unwrap_or(LightPick::Power),
-                    sampler: c.sampler,
-                    ..base.clone()
-                };
+                let s = c.settings(&base, spp, seed);
                 let t = Instant::now();
                 let (acc, report) = render(&ps, &s, &mut NoProgress)?;
                 // A GPU's set-up (context, upload, acceleration structures,

@@ -8,8 +8,8 @@
 //! [`soup`] and [`sphere`] are the synthetic meshes of `examples/bvh_bench.rs`.
 
 use crate::bvh::{BuildParams, Bvh};
-use crate::cpu::kernel::{camera_ray, Estimator, KernelParams};
-use crate::geometry::{offset_ray_origin, shadow_ray_to, spawn_point, Ray};
+use crate::cpu::kernel::{camera_ray, shadow_ray_to_light, Estimator, KernelParams};
+use crate::geometry::{offset_ray_origin, spawn_point, Ray};
 use crate::lights::LightPick;
 use crate::render::{PreparedScene, RenderError};
 use crate::sampling::rng::SeqRng;
@@ -183,15 +183,7 @@ pub fn scene_rays(ps: &PreparedScene, width: u32, height: u32, n: usize) -> [Vec
                         let [u, v] = rng.get2(Dim::at(0, Dim::LIGHT_U));
                         let (q, bary) = ps.lights.sample_point(li, u, v);
                         let light = &ps.lights.lights[li];
-                        let ln = if light.normal.dot(q - hp) < 0.0 {
-                            light.normal
-                        } else {
-                            -light.normal
-                        };
-                        let le = &ps.tri_errors[light.tri as usize];
-                        let (l1, l2) = (light.p0 + light.e1, light.p0 + light.e2);
-                        let end = spawn_point(light.p0, l1, l2, bary.x, bary.y, le);
-                        shadow_ray_to(origin, end, le.scale, ln)
+                        shadow_ray_to_light(ps, light, bary, origin, q - hp).0
                     });
                 let shadow = match light {
                     Some(r) => r,

@@ -20,7 +20,7 @@
 //! render. `S = 0` is the general kernel.
 
 use crate::geometry::{offset_ray_origin, shadow_ray_to, spawn_point, surface_point, Ray};
-use crate::lights::LightPick;
+use crate::lights::{Light, LightPick};
 use crate::render::PreparedScene;
 use crate::sampling::{cosine_hemisphere, frame_from_normal, Dim, Rng, Sampler};
 use crate::specialize::{Skip, Specialization};
@@ -305,6 +305,30 @@ pub fn trace_path_with<const S: u32>(
     radiance
 }
 
+/// The shadow ray from `origin` to the point at barycentrics `b` of `light`,
+/// `wi` pointing from the shading point to it. The ray ends at the light point
+/// kept off the light's edges and offset towards the shading point, so it
+/// stops short of the light itself with no epsilon in t. Also returns the
+/// light's normal on the side that faces the shading point.
+#[inline]
+pub fn shadow_ray_to_light(
+    ps: &PreparedScene,
+    light: &Light,
+    b: Vec2,
+    origin: Vec3,
+    wi: Vec3,
+) -> (Ray, Vec3) {
+    let ln = if light.normal.dot(wi) < 0.0 {
+        light.normal
+    } else {
+        -light.normal
+    };
+    let errors = &ps.tri_errors[light.tri as usize];
+    let (l1, l2) = (light.p0 + light.e1, light.p0 + light.e2);
+    let end_p = spawn_point(light.p0, l1, l2, b.x, b.y, errors);
+    (shadow_ray_to(origin, end_p, errors.scale, ln), ln)
+}
+
 /// Next-event estimation at a surface point `hit_p` of triangle `tri` (ray
 /// origin `origin`, already offset): returns the unweighted direct radiance
 /// `f·Le·cosθ·cosθ_l·A/(d²·p_pick)` (zero when occluded or facing away).
@@ -357,18 +381,7 @@ pub fn sample_direct<const S: u32>(
     if cull && le == Vec3::ZERO {
         return Vec3::ZERO;
     }
-    // The shadow ray ends at the light point, kept off the light's edges and
-    // offset towards the shading point, so it stops short of the light itself
-    // with no epsilon in t.
-    let ln = if light.normal.dot(wi) < 0.0 {
-        light.normal
-    } else {
-        -light.normal
-    };
-    let errors = &ps.tri_errors[light.tri as usize];
-    let (l1, l2) = (light.p0 + light.e1, light.p0 + light.e2);
-    let end_p = spawn_point(light.p0, l1, l2, b.x, b.y, errors);
-    let shadow = shadow_ray_to(origin, end_p, errors.scale, ln);
+    let (shadow, ln) = shadow_ray_to_light(ps, light, b, origin, wi);
     // The ray must leave the shading surface and reach the light's emitting
     // side. With both ends offset this is robust where the cosines are not: a
     // light point on the shading point's own plane (the same or a coplanar
