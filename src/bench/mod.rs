@@ -1,11 +1,12 @@
 //! `hemi bench`: run time against error.
 //!
-//! A *configuration* is backend × accel × estimator × light pick; the backends
+//! A *configuration* is backend × accel × estimator × light pick × sampler; the backends
 //! are those the render API says this build has ([`Backend::available`]), so a
 //! new backend joins the benchmark by becoming available. For each
 //! configuration, independent renders at rising spp (1, 2, 4, …) with several
 //! seeds are timed (load, build, render, readback) and compared with a
-//! converged reference ([`metrics::error_metrics`]). The sweep is interleaved —
+//! converged reference ([`metrics::error_metrics`]), after one discarded
+//! warm-up render per configuration. The sweep is interleaved —
 //! for each spp and seed every configuration (and the peer) runs once before
 //! the next — so machine noise falls on all of them alike.
 //!
