@@ -646,16 +646,20 @@ pub fn run(opts: &BenchOptions, log: &mut dyn FnMut(&str)) -> anyhow::Result<Ben
                 let sphere = rays::sphere(ro.synthetic_triangles);
                 builds.push(rays::build_bench("synthetic sphere", &sphere, &params, ro.repeats).0);
             }
-            // Every traversal the sweep ran, under the stress suite's names.
-            let mut names = Vec::new();
+            // Every traversal the sweep ran, under the stress suite's names
+            // (`auto` may be either, so it measures both).
+            let mut names: Vec<String> = Vec::new();
             for c in &opts.configs {
-                let name = match (c.backend, c.accel) {
-                    (Backend::Cpu, _) => "cpu",
-                    (Backend::Vulkan | Backend::Auto, Accel::Rayquery) => "vulkan-rayquery",
-                    (Backend::Vulkan | Backend::Auto, _) => "vulkan-bvh",
+                let these: &[&str] = match (c.backend, c.accel) {
+                    (Backend::Cpu, _) => &["cpu"],
+                    (_, Accel::Bvh) => &["vulkan-bvh"],
+                    (_, Accel::Rayquery) => &["vulkan-rayquery"],
+                    (_, Accel::Auto) => &["vulkan-bvh", "vulkan-rayquery"],
                 };
-                if !names.iter().any(|n: &String| n == name) {
-                    names.push(name.to_string());
+                for name in these {
+                    if !names.iter().any(|n| n == name) {
+                        names.push(name.to_string());
+                    }
                 }
             }
             let found = crate::stress::backend::backends_with(
