@@ -134,13 +134,10 @@ impl<'a> TexelMeans<'a> {
             for by in 0..bh {
                 let mut row = 0.0;
                 for bx in 0..bw {
-                    let mut sum = 0.0;
-                    for y in by * BLOCK..((by + 1) * BLOCK).min(h) {
-                        for x in bx * BLOCK..((bx + 1) * BLOCK).min(w) {
-                            sum += self.texel_lum(x, y);
-                        }
-                    }
-                    row += sum;
+                    row += self.direct_sum(
+                        (bx * BLOCK, ((bx + 1) * BLOCK).min(w)),
+                        (by * BLOCK, ((by + 1) * BLOCK).min(h)),
+                    );
                     let (i, up) = (
                         (by as usize + 1) * stride + bx as usize + 1,
                         by as usize * stride + bx as usize + 1,
@@ -152,16 +149,22 @@ impl<'a> TexelMeans<'a> {
         })
     }
 
+    /// Luminance summed texel by texel over `[x0, x1) × [y0, y1)`.
+    fn direct_sum(&self, (x0, x1): (i64, i64), (y0, y1): (i64, i64)) -> f64 {
+        let mut sum = 0.0;
+        for y in y0..y1 {
+            for x in x0..x1 {
+                sum += self.texel_lum(x, y);
+            }
+        }
+        sum
+    }
+
     /// Sum and texel count over `[x0, x1) × [y0, y1)` (inside the texture),
     /// or over the blocks covering it.
     fn rect(&self, (x0, x1): (i64, i64), (y0, y1): (i64, i64)) -> (f64, f64) {
         if (x1 - x0) * (y1 - y0) <= DIRECT_TEXELS {
-            let mut sum = 0.0;
-            for y in y0..y1 {
-                for x in x0..x1 {
-                    sum += self.texel_lum(x, y);
-                }
-            }
+            let sum = self.direct_sum((x0, x1), (y0, y1));
             return (sum, ((x1 - x0) * (y1 - y0)) as f64);
         }
         let (stride, sat) = self.blocks();
