@@ -23,6 +23,7 @@ pub mod image_io;
 pub mod integrate;
 pub mod lights;
 pub mod limits;
+pub mod pilot;
 pub mod plot;
 pub mod render;
 pub mod sampling;

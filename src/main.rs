@@ -2,9 +2,9 @@
 
 use anyhow::{anyhow, bail, Context, Result};
 use clap::{Parser, Subcommand};
-use hemi::cpu::kernel::Estimator;
 use hemi::lights::LightPick;
 use hemi::limits::MemoryBudget;
+use hemi::pilot::EstimatorChoice;
 use hemi::render::{Accel, Backend, Cancel, Progress, RenderSettings, StopReason};
 use hemi::sampling::Sampler;
 use hemi::scene::{self, LoadOptions};
@@ -70,8 +70,10 @@ struct RenderArgs {
     /// Longest path in segments: 1 = emitters seen directly, 2 = direct light, ...
     #[arg(long, default_value_t = 64)]
     max_depth: u32,
-    #[arg(long, value_enum, default_value_t = Estimator::Nee)]
-    estimator: Estimator,
+    /// naive, nee, or auto: a short pilot picks whichever needs less work to
+    /// the same error for this scene (`--explain` shows its figures).
+    #[arg(long, value_enum, default_value_t = EstimatorChoice::Auto)]
+    estimator: EstimatorChoice,
     #[arg(long, value_enum, default_value_t = LightPick::Power)]
     light_pick: LightPick,
     /// Where the random numbers come from: Owen-scrambled Sobol (stratified) or independent.
@@ -325,6 +327,9 @@ fn cmd_render(a: RenderArgs) -> Result<ExitCode> {
         b.finish_and_clear();
     }
     if a.explain {
+        if let Some(p) = &report.estimator_pilot {
+            eprint!("{}", p.text());
+        }
         eprint!("{}", report.specialization.text());
     }
     report.seconds.load = load_seconds;

@@ -16,6 +16,7 @@ use crate::accum::Accumulator;
 use crate::bvh::{Bvh, BvhStats};
 use crate::cpu::kernel::{Estimator, KernelParams, RayCounts};
 use crate::lights::{LightList, LightPick};
+use crate::pilot::{choose_estimator, EstimatorChoice, PilotReport};
 use crate::sampling::Sampler;
 use crate::scene::Scene;
 use crate::specialize::{FeatureSet, SkipSet, Specialization, SpecializationReport};
@@ -149,7 +150,8 @@ pub struct RenderSettings {
     pub time_limit: Option<Duration>,
     pub seed: u32,
     pub max_depth: u32,
-    pub estimator: Estimator,
+    /// A named estimator, or `auto`: the pilot's choice ([`crate::pilot`]).
+    pub estimator: EstimatorChoice,
     pub light_pick: LightPick,
     /// Where the kernel's random dimensions come from ([`Sampler::Sobol`] by default).
     pub sampler: Sampler,
@@ -205,7 +207,7 @@ impl Default for RenderSettings {
             time_limit: None,
             seed: 0,
             max_depth: 64,
-            estimator: Estimator::Nee,
+            estimator: EstimatorChoice::Auto,
             light_pick: LightPick::Power,
             sampler: Sampler::Sobol,
             sky: None,
@@ -246,6 +248,8 @@ impl Progress for NoProgress {
 pub struct Seconds {
     pub load: f64,
     pub bvh_build: f64,
+    /// The `--estimator auto` pilot (0 for a named estimator); not in `render`.
+    pub pilot: f64,
     pub render: f64,
     /// Copying the image from the device to host memory (0 for the CPU, whose
     /// accumulator is host memory).
@@ -279,7 +283,12 @@ pub struct RenderReport {
     pub stop_reason: StopReason,
     pub seed: u32,
     pub max_depth: u32,
+    /// The estimator that rendered (`auto` resolved).
     pub estimator: Estimator,
+    /// What `--estimator` asked for.
+    pub estimator_setting: EstimatorChoice,
+    /// How `--estimator auto` chose (`null` for a named estimator).
+    pub estimator_pilot: Option<PilotReport>,
     pub light_pick: LightPick,
     pub sampler: Sampler,
     pub sky: Option<[f32; 3]>,
@@ -399,13 +408,26 @@ impl RenderSettings {
 
 /// The kernel parameters of a render of `ps` with `settings`, before
 /// specialisation ([`Specialization::GENERAL`]; [`render`] then chooses).
+/// `--estimator auto` is resolved by the pilot ([`crate::pilot`]), on the
+/// global rayon pool.
 pub fn kernel_params(ps: &PreparedScene, settings: &RenderSettings) -> KernelParams {
+    let base = kernel_params_with(ps, settings, Estimator::Nee);
+    let (estimator, _) = choose_estimator(ps, &base, settings.estimator, settings.skips);
+    KernelParams { estimator, ..base }
+}
+
+/// [`kernel_params`] with the estimator given.
+fn kernel_params_with(
+    ps: &PreparedScene,
+    settings: &RenderSettings,
+    estimator: Estimator,
+) -> KernelParams {
     KernelParams {
         width: settings.width,
         height: settings.height,
         seed: settings.seed,
         max_depth: settings.max_depth,
-        estimator: settings.estimator,
+        estimator,
         light_pick: settings.light_pick,
         sky: settings.effective_sky(&ps.scene).map(Vec3::from),
         sampler: settings.sampler,
@@ -451,7 +473,7 @@ pub fn render(
 ) -> Result<(Accumulator, RenderReport), RenderError> {
     settings.validate()?;
     let mut warnings = ps.scene.warnings.clone();
-    let (params, specialization) = specialized_params(ps, settings);
+    let (params, specialization, pilot) = specialized_params(ps, settings)?;
     let mut acc = Accumulator::new(settings.width, settings.height);
     let run = match settings.backend {
         Backend::Cpu => render_cpu(ps, settings, &params, &mut acc, progress)?,
@@ -476,7 +498,15 @@ pub fn render(
             }
         }
     };
-    Ok(report(ps, settings, acc, run, specialization, warnings))
+    Ok(report(
+        ps,
+        settings,
+        &params,
+        acc,
+        run,
+        (specialization, pilot),
+        warnings,
+    ))
 }
 
 /// [`render`] on the Vulkan backend with a renderer already made for `ps`
@@ -498,25 +528,50 @@ pub fn render_with(
             ps.scene.source
         )));
     }
-    let (params, specialization) = specialized_params(ps, settings);
+    let (params, specialization, pilot) = specialized_params(ps, settings)?;
     let mut acc = Accumulator::new(settings.width, settings.height);
     let run =
         vulkan_run(ps, settings, &params, &mut acc, progress, renderer).map_err(vulkan_error)?;
     let warnings = ps.scene.warnings.clone();
-    Ok(report(ps, settings, acc, run, specialization, warnings))
+    Ok(report(
+        ps,
+        settings,
+        &params,
+        acc,
+        run,
+        (specialization, pilot),
+        warnings,
+    ))
 }
 
-/// The kernel parameters with the specialisation [`render`] chooses for
-/// `ps`, and the report of that choice.
+/// The kernel parameters with the estimator and the specialisation [`render`]
+/// chooses for `ps`, and the reports of both choices. The estimator pilot
+/// runs on `settings.threads` workers.
 fn specialized_params(
     ps: &PreparedScene,
     settings: &RenderSettings,
-) -> (KernelParams, SpecializationReport) {
-    let mut params = kernel_params(ps, settings);
+) -> Result<(KernelParams, SpecializationReport, Option<PilotReport>), RenderError> {
+    let base = kernel_params_with(ps, settings, Estimator::Nee);
+    let (estimator, pilot) = match settings.estimator {
+        EstimatorChoice::Auto => worker_pool(settings.threads)?
+            .install(|| choose_estimator(ps, &base, settings.estimator, settings.skips)),
+        named => choose_estimator(ps, &base, named, settings.skips),
+    };
+    let mut params = KernelParams { estimator, ..base };
     let features = FeatureSet::analyse(ps, &params);
     params.spec = Specialization::choose(&features, &params, settings.skips);
     let report = SpecializationReport::new(&features, &params, settings.skips, params.spec);
-    (params, report)
+    Ok((params, report, pilot))
+}
+
+/// A rayon pool of `threads` workers (every core for `None`).
+fn worker_pool(threads: Option<usize>) -> Result<rayon::ThreadPool, RenderError> {
+    let mut b = rayon::ThreadPoolBuilder::new();
+    if let Some(t) = threads {
+        b = b.num_threads(t);
+    }
+    b.build()
+        .map_err(|e| RenderError::Settings(format!("cannot start worker threads: {e}")))
 }
 
 fn vulkan_error(e: crate::vk::VkError) -> RenderError {
@@ -531,9 +586,10 @@ fn vulkan_error(e: crate::vk::VkError) -> RenderError {
 fn report(
     ps: &PreparedScene,
     settings: &RenderSettings,
+    params: &KernelParams,
     acc: Accumulator,
     run: BackendRun,
-    mut specialization: SpecializationReport,
+    (mut specialization, pilot): (SpecializationReport, Option<PilotReport>),
     warnings: Vec<String>,
 ) -> (Accumulator, RenderReport) {
     specialization.notes = run.notes.clone();
@@ -552,13 +608,15 @@ fn report(
         stop_reason: run.reason,
         seed: settings.seed,
         max_depth: settings.max_depth,
-        estimator: settings.estimator,
+        estimator: params.estimator,
+        estimator_setting: settings.estimator,
         light_pick: settings.light_pick,
         sampler: settings.sampler,
         sky: settings.effective_sky(&ps.scene),
         seconds: Seconds {
             load: 0.0,
             bvh_build: ps.bvh_seconds,
+            pilot: pilot.as_ref().map_or(0.0, |p| p.seconds),
             render: run.seconds,
             readback: run.gpu.as_ref().map_or(0.0, |g| g.seconds.readback),
         },
@@ -585,6 +643,7 @@ fn report(
             .map(|_| rays.leaks),
         image_mean: acc.image_mean().0,
         gpu: run.gpu,
+        estimator_pilot: pilot,
         specialization,
         warnings,
     };
@@ -607,14 +666,7 @@ fn render_cpu(
     acc: &mut Accumulator,
     progress: &mut dyn Progress,
 ) -> Result<BackendRun, RenderError> {
-    let pool = {
-        let mut b = rayon::ThreadPoolBuilder::new();
-        if let Some(t) = settings.threads {
-            b = b.num_threads(t);
-        }
-        b.build()
-            .map_err(|e| RenderError::Settings(format!("cannot start worker threads: {e}")))?
-    };
+    let pool = worker_pool(settings.threads)?;
     let (stats, reason) = pool.install(|| {
         crate::cpu::render::render(
             ps,

@@ -41,7 +41,7 @@ fn furnace_matches_le_over_one_minus_albedo() {
         let expected = 1.0 / (1.0 - albedo as f64);
         for (estimator, light_pick) in CONFIGS {
             let s = RenderSettings {
-                estimator,
+                estimator: estimator.into(),
                 light_pick,
                 max_depth: 200,
                 ..settings(24, 24, 64, 11)
@@ -72,7 +72,7 @@ fn max_depth_counts_path_segments() {
         let expected: f64 = (0..depth).map(|k| a.powi(k as i32)).sum();
         for (estimator, light_pick) in [CONFIGS[0], CONFIGS[2]] {
             let s = RenderSettings {
-                estimator,
+                estimator: estimator.into(),
                 light_pick,
                 max_depth: depth,
                 ..settings(16, 16, 64, 5)
@@ -114,7 +114,7 @@ fn all_estimators_agree_on_the_multilight_box() {
         let acc = render_acc(
             &ps,
             &RenderSettings {
-                estimator,
+                estimator: estimator.into(),
                 light_pick,
                 ..settings(24, 24, spp, 3)
             },
@@ -331,7 +331,7 @@ fn textured_emitters_weight_lights_by_their_texels_without_bias() {
     let naive = render_acc(
         &ps,
         &RenderSettings {
-            estimator: Estimator::Naive,
+            estimator: Estimator::Naive.into(),
             ..settings(24, 24, 1024, 22)
         },
     );

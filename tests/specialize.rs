@@ -264,7 +264,7 @@ fn analysis_finds_what_scenes_use() {
     assert_eq!(f.closed, Some(true));
     // Naive estimation counts emitters wherever paths hit them.
     let naive = RenderSettings {
-        estimator: Estimator::Naive,
+        estimator: Estimator::Naive.into(),
         ..s.clone()
     };
     let (f, kp) = analyse(case(Skip::HitEmission).0, &naive);

@@ -448,7 +448,7 @@ fn per_sample_radiance_matches_the_cpu() {
                 "furnace naive",
                 prepared(builtin::furnace(0.8, 1.0)),
                 RenderSettings {
-                    estimator: Estimator::Naive,
+                    estimator: Estimator::Naive.into(),
                     ..settings(32, 32, 1, 5)
                 },
             ),

@@ -3,8 +3,8 @@
 
 use super::mitsuba::MitsubaSampler;
 use super::{Accel, BenchOptions, PeerOptions, RayOptions, ReferenceSource};
-use crate::cpu::kernel::Estimator;
 use crate::lights::LightPick;
+use crate::pilot::EstimatorChoice;
 use crate::render::{Backend, RenderSettings};
 use crate::sampling::Sampler;
 use crate::scene::LoadOptions;
@@ -54,8 +54,9 @@ pub struct BenchArgs {
     /// Vulkan traversals to run, each a configuration of its own (the CPU has one).
     #[arg(long, value_enum, value_delimiter = ',', default_value = "bvh")]
     pub accel: Vec<Accel>,
+    /// Estimators to run; `auto` (the pilot's choice, timed in each render) is one of its own.
     #[arg(long, value_enum, value_delimiter = ',', default_value = "naive,nee")]
-    pub estimator: Vec<Estimator>,
+    pub estimator: Vec<EstimatorChoice>,
     #[arg(
         long,
         value_enum,

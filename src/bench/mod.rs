@@ -26,8 +26,8 @@ pub mod rays;
 pub mod skips;
 
 use crate::accum::Accumulator;
-use crate::cpu::kernel::Estimator;
 use crate::lights::LightPick;
+use crate::pilot::EstimatorChoice;
 use crate::render::{render, Backend, NoProgress, PreparedScene, RenderSettings};
 use crate::sampling::Sampler;
 use crate::scene::LoadOptions;
@@ -41,12 +41,13 @@ use std::time::Instant;
 pub use crate::render::Accel;
 
 /// One benchmarked configuration. `light_pick` is `None` for the naive
-/// estimator, which picks no lights.
+/// estimator, which picks no lights. `auto` is a configuration of its own: its
+/// pilot ([`crate::pilot`]) runs in every render and is timed with it.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 pub struct Config {
     pub backend: Backend,
     pub accel: Accel,
-    pub estimator: Estimator,
+    pub estimator: EstimatorChoice,
     pub light_pick: Option<LightPick>,
     pub sampler: Sampler,
 }
@@ -67,10 +68,7 @@ impl Config {
     }
 
     pub fn label(&self) -> String {
-        let est = match self.estimator {
-            Estimator::Naive => "naive",
-            Estimator::Nee => "nee",
-        };
+        let est = self.estimator.name();
         let mut s = format!("{}/{}/{est}", self.backend.name(), self.accel.name());
         if let Some(p) = self.light_pick {
             let _ = write!(s, "/{}", light_pick_name(p));
@@ -93,7 +91,7 @@ pub fn light_pick_name(p: LightPick) -> &'static str {
 pub fn configurations(
     backends: &[Backend],
     accels: &[Accel],
-    estimators: &[Estimator],
+    estimators: &[EstimatorChoice],
     picks: &[LightPick],
     samplers: &[Sampler],
 ) -> Vec<Config> {
@@ -109,8 +107,10 @@ pub fn configurations(
         for &accel in accels {
             for &estimator in estimators {
                 let picks: Vec<Option<LightPick>> = match estimator {
-                    Estimator::Naive => vec![None],
-                    Estimator::Nee => picks.iter().copied().map(Some).collect(),
+                    EstimatorChoice::Naive => vec![None],
+                    EstimatorChoice::Nee | EstimatorChoice::Auto => {
+                        picks.iter().copied().map(Some).collect()
+                    }
                 };
                 for light_pick in picks {
                     v.extend(samplers.iter().map(|&sampler| Config {
@@ -294,13 +294,6 @@ pub struct BenchReport {
     pub warnings: Vec<String>,
 }
 
-fn estimator_name(e: Estimator) -> &'static str {
-    match e {
-        Estimator::Naive => "naive",
-        Estimator::Nee => "nee",
-    }
-}
-
 /// Expected relMSE contribution of a reference's own noise.
 pub fn reference_noise_rel_mse(acc: &Accumulator) -> f64 {
     let n = acc.sum.len().max(1) as f64 * 3.0;
@@ -445,6 +438,8 @@ pub fn run(opts: &BenchOptions, log: &mut dyn FnMut(&str)) -> anyhow::Result<Ben
                 spp: *n,
                 seed: 0x7e7e_7e7e,
                 sampler: Sampler::Independent,
+                estimator: EstimatorChoice::Nee,
+                light_pick: LightPick::Power,
                 ..base.clone()
             };
             let (acc, _) = render(&ps, &s, &mut NoProgress)?;
@@ -553,7 +548,7 @@ pub fn run(opts: &BenchOptions, log: &mut dyn FnMut(&str)) -> anyhow::Result<Ben
                     config: c.label(),
                     backend: c.backend.name().into(),
                     accel: c.accel.name().into(),
-                    estimator: estimator_name(c.estimator).into(),
+                    estimator: c.estimator.name().into(),
                     light_pick: c.light_pick.map(light_pick_name).unwrap_or("-").into(),
                     sampler: c.sampler.name().into(),
                     seed,
@@ -944,7 +939,7 @@ mod tests {
         let c = configurations(
             &[Backend::Cpu],
             &[Accel::Bvh],
-            &[Estimator::Naive, Estimator::Nee],
+            &[EstimatorChoice::Naive, EstimatorChoice::Nee],
             &[LightPick::Uniform, LightPick::Power],
             &[Sampler::Sobol, Sampler::Independent],
         );

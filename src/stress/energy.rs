@@ -119,7 +119,7 @@ pub fn run(b: &dyn StressBackend, o: &StressOptions) -> CheckReport {
                 height: size,
                 spp,
                 seed: 200 + i as u32,
-                estimator: c.estimator,
+                estimator: c.estimator.into(),
                 light_pick: LightPick::Power,
                 max_depth: 200,
                 ..RenderSettings::default()
