@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # hemi against Mitsuba 3 (llvm_ad_rgb) for BENCHMARKS.md: `hemi bench --peer
 # mitsuba` on the built-in Cornell box at 256x256 and on ToyCar (108,936
-# triangles, lit by a white sky), hemi's default estimator (NEE, power light
+# triangles, lit by a white sky), hemi's default estimator (auto: NEE on the
+# Cornell box, naive on ToyCar, chosen by the pilot of src/pilot.rs; power light
 # pick), every backend (the CPU; Vulkan with the software BVH and with ray
 # query, on lavapipe here). Each scene runs twice, pairing like with like:
 # plain Monte Carlo (hemi --sampler independent, Mitsuba's independent) and
@@ -17,7 +18,7 @@ bash scripts/setup-mitsuba.sh >/dev/null
 cargo build --release --quiet --bin hemi
 HEMI=./target/release/hemi
 TOYCAR=../shared/assets/gltf-samples/ToyCar/glTF/ToyCar.gltf
-COMMON=(--width 256 --height 256 --estimator nee --light-pick power --backend "$BACKENDS"
+COMMON=(--width 256 --height 256 --estimator auto --light-pick power --backend "$BACKENDS"
         --accel bvh,rayquery --seeds 2 --spp-max 64 --peer mitsuba)
 set -x
 for pair in "independent independent" "sobol ldsampler"; do

@@ -13,7 +13,9 @@
 //! * `rel_variance`: the variance of a [`PILOT_SPP`]-sample pixel estimate,
 //!   relative as in the bench's relMSE (`/(m² + 0.01)`, `m` the median of the
 //!   pixel's pilot estimates, see [`figures`]), averaged over up to
-//!   [`PILOT_PIXELS`] pixels on a regular grid over the image. Each pixel is
+//!   [`PILOT_PIXELS`] pixels on a regular grid over the image (fewer for a
+//!   short render: the pilot's samples stay under 1/[`PILOT_SHARE`] of the
+//!   render's, down to [`MIN_PILOT_PIXELS`]; see [`pilot_budget`]). Each pixel is
 //!   rendered twice with two pilot seeds; for two independent estimates `A`,
 //!   `B` of one mean, `(A − B)²/2` is an unbiased estimate of the variance of
 //!   either. Independent seeds are independent scrambles of the Sobol
@@ -45,6 +47,10 @@ use std::time::Instant;
 
 /// Most pixels the pilot renders (a regular grid over the image).
 pub const PILOT_PIXELS: u32 = 1024;
+/// Fewest pixels the pilot renders (every pixel of a smaller image).
+pub const MIN_PILOT_PIXELS: u32 = 256;
+/// Between those, the pilot's samples are at most this fraction of the render's.
+pub const PILOT_SHARE: u64 = 16;
 /// Samples per pixel and pilot seed.
 pub const PILOT_SPP: u32 = 4;
 /// Mixed into the render's seed to make the two pilot seeds.
@@ -131,10 +137,21 @@ impl PilotReport {
     }
 }
 
-/// The pilot grid: the centres of `nx × ny ≤ PILOT_PIXELS` equal cells with
+/// How many pilot pixels a render of `spp` samples per pixel (`u32::MAX`
+/// for a time budget) gets: both candidates' samples (`2 × 2 ×
+/// PILOT_SPP` a pixel) within `1/PILOT_SHARE` of the render's, clamped to
+/// `MIN_PILOT_PIXELS ..= PILOT_PIXELS`.
+pub fn pilot_budget(width: u32, height: u32, spp: u32) -> u32 {
+    let render_samples = width as u64 * height as u64 * spp as u64;
+    let per_pixel = 2 * 2 * PILOT_SPP as u64;
+    (render_samples / (PILOT_SHARE * per_pixel)).clamp(MIN_PILOT_PIXELS as u64, PILOT_PIXELS as u64)
+        as u32
+}
+
+/// The pilot grid: the centres of `nx × ny ≤ max_pixels` equal cells with
 /// the image's aspect ratio (every pixel of an image that small).
-pub fn pilot_pixels(width: u32, height: u32) -> Vec<(u32, u32)> {
-    let p = PILOT_PIXELS as u64;
+pub fn pilot_pixels(width: u32, height: u32, max_pixels: u32) -> Vec<(u32, u32)> {
+    let p = max_pixels.max(1) as u64;
     let (w, h) = (width as u64, height as u64);
     let (nx, ny) = if w * h <= p {
         (w, h)
@@ -198,10 +215,15 @@ fn run_candidate(ps: &PreparedScene, p: &KernelParams, pixels: &[(u32, u32)]) ->
 
 /// The candidates' figures. Each pixel's relative weight `1/(m² + 0.01)`
 /// takes `m` as the median of the pixel's pilot estimates (both seeds of every
-/// candidate, all unbiased for the same value), per channel. Not their mean:
-/// a naive estimate that hits a small light is a firefly, and with the mean
-/// the firefly would divide its own square away (on the Cornell box the naive
-/// estimator's variance came out at a tenth of its spread over 32 seeds).
+/// candidate, all unbiased for the same value), per channel, and both
+/// candidates share it. Not their mean: a naive estimate that hits a small
+/// light is a firefly, and with the mean the firefly divides its own square
+/// away (on the Cornell box the naive estimator's variance came out at a
+/// tenth of its spread over 32 seeds; the mean capped at twice the median, at
+/// half). The median of right-skewed estimates sits below their mean, so its
+/// weights run high instead: NEE's figure there is 1.2–1.4× its spread, the
+/// naive one's 1.0× — an error towards the estimator with fireflies being
+/// seen as noisy, which is what they are.
 fn figures(runs: &[CandidateRun]) -> Vec<PilotCandidate> {
     let pixels = runs[0].means.len();
     let weight: Vec<DVec3> = (0..pixels)
@@ -252,12 +274,13 @@ fn median(mut v: Vec<f64>) -> f64 {
 }
 
 /// Resolves `choice` for a render of `ps` with `base` (whose `estimator` and
-/// `spec` are ignored): a named estimator as it is, `Auto` by the pilot (see
-/// the module docs). `allowed` is the render's `--skips`. Runs on the current
-/// rayon pool.
+/// `spec` are ignored) at `spp` samples per pixel: a named estimator as it
+/// is, `Auto` by the pilot (see the module docs). `allowed` is the render's
+/// `--skips`. Runs on the current rayon pool.
 pub fn choose_estimator(
     ps: &PreparedScene,
     base: &KernelParams,
+    spp: u32,
     choice: EstimatorChoice,
     allowed: SkipSet,
 ) -> (Estimator, Option<PilotReport>) {
@@ -288,7 +311,11 @@ pub fn choose_estimator(
     }
     let start = Instant::now();
     let features = FeatureSet::analyse(ps, base);
-    let pixels = pilot_pixels(base.width, base.height);
+    let pixels = pilot_pixels(
+        base.width,
+        base.height,
+        pilot_budget(base.width, base.height, spp),
+    );
     let runs: Vec<CandidateRun> = [Estimator::Nee, Estimator::Naive]
         .into_iter()
         .map(|estimator| {
@@ -349,7 +376,7 @@ mod tests {
             (1920, 1080),
             (4000, 7),
         ] {
-            let px = pilot_pixels(w, h);
+            let px = pilot_pixels(w, h, PILOT_PIXELS);
             assert!(
                 !px.is_empty() && px.len() <= PILOT_PIXELS as usize,
                 "{w}x{h}"
@@ -372,6 +399,20 @@ mod tests {
                     );
                 }
             }
+        }
+    }
+
+    #[test]
+    fn the_pilot_stays_a_small_share_of_a_long_render() {
+        assert_eq!(pilot_budget(256, 256, 1), MIN_PILOT_PIXELS);
+        assert_eq!(pilot_budget(256, 256, 4), 1024);
+        assert_eq!(pilot_budget(256, 256, 2), 512);
+        assert_eq!(pilot_budget(8, 8, 1), MIN_PILOT_PIXELS);
+        assert_eq!(pilot_budget(512, 512, u32::MAX), PILOT_PIXELS);
+        for spp in [1, 2, 3, 7, 64] {
+            let n = pilot_budget(1024, 1024, spp) as u64;
+            assert!(n * 4 * PILOT_SPP as u64 * PILOT_SHARE <= 1024 * 1024 * spp as u64);
+            assert!(pilot_pixels(1024, 1024, n as u32).len() as u64 <= n);
         }
     }
 

@@ -7,7 +7,7 @@ mod common;
 
 use common::prepared;
 use hemi::cpu::kernel::{trace_path, Estimator, RayCounts};
-use hemi::pilot::{pilot_pixels, EstimatorChoice, PILOT_PIXELS, PILOT_SPP};
+use hemi::pilot::{pilot_budget, pilot_pixels, EstimatorChoice, PILOT_SPP};
 use hemi::render::{kernel_params, render, NoProgress, PreparedScene, RenderSettings};
 use hemi::scene::{builtin, Scene};
 use hemi::specialize::{SkipSet, Specialization};
@@ -70,7 +70,7 @@ fn auto_picks_nee_for_the_cornell_box_small_light() {
     assert!(naive.work > 1.5 * nee.work, "{pilot:?}");
     assert!(nee.rel_variance < naive.rel_variance);
     assert!(nee.rays_per_sample > naive.rays_per_sample);
-    assert_eq!(pilot.pixels, PILOT_PIXELS.min(64 * 64));
+    assert_eq!(pilot.pixels, pilot_budget(64, 64, 4));
     assert_eq!(pilot.spp, 2 * PILOT_SPP);
     assert!(report.seconds.pilot > 0.0);
 }
@@ -181,8 +181,9 @@ fn auto_renders_the_same_bytes_as_the_estimator_it_chose() {
 /// weights divided fireflies by their own square would report a tenth
 /// (measured: a per-pixel mean as `m` gave 0.10 for naive). The pilot's median
 /// `m` is below the mean for right-skewed estimates, so its weights run high:
-/// measured ratios 1.22 (NEE) and 0.98 (naive); the seeds are fixed, so the
-/// figures are too.
+/// measured ratios 1.22 (NEE) and 0.98 (naive) on a 1024-pixel pilot, 1.37
+/// and about 1 on this test's 256 pixels; the seeds are fixed, so the figures
+/// are too.
 #[test]
 fn the_pilot_variance_is_the_variance_of_a_pilot_spp_estimate() {
     let ps: PreparedScene = prepared(builtin::cornell_box());
@@ -202,7 +203,7 @@ fn the_pilot_variance_is_the_variance_of_a_pilot_spp_estimate() {
     }
     // Per pixel and estimator, SEEDS independent PILOT_SPP-sample estimates.
     const SEEDS: u32 = 32;
-    let pixels = pilot_pixels(s.width, s.height);
+    let pixels = pilot_pixels(s.width, s.height, pilot_budget(s.width, s.height, s.spp));
     let estimates = |estimator: Estimator| -> Vec<Vec<glam::DVec3>> {
         let mut p = kernel_params(
             &ps,
@@ -260,9 +261,6 @@ fn the_pilot_variance_is_the_variance_of_a_pilot_spp_estimate() {
             "{estimator:?}: pilot {:.4e} (mean of {PILOTS}), spread over {SEEDS} seeds {spread:.4e}, ratio {ratio:.3}",
             pilot_mean[k]
         );
-        assert!(
-            (0.75..1.33).contains(&ratio),
-            "{estimator:?}: ratio {ratio}"
-        );
+        assert!((0.75..1.5).contains(&ratio), "{estimator:?}: ratio {ratio}");
     }
 }
