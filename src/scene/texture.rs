@@ -143,8 +143,23 @@ impl Texture {
         let (x0, y0) = (fx.floor(), fy.floor());
         let (tx, ty) = (fx - x0, fy - y0);
         let (x0, y0) = (x0 as i32, y0 as i32);
-        let a = self.texel(x0, y0).lerp(self.texel(x0 + 1, y0), tx);
-        let b = self.texel(x0, y0 + 1).lerp(self.texel(x0 + 1, y0 + 1), tx);
+        let (w, h) = (self.width as i32, self.height as i32);
+        // Away from the edges no texel needs wrapping: two adjacent pairs.
+        let [t00, t10, t01, t11] = if x0 >= 0 && y0 >= 0 && x0 + 1 < w && y0 + 1 < h {
+            let i = y0 as usize * w as usize + x0 as usize;
+            let j = i + w as usize;
+            let (r0, r1) = (&self.texels[i..i + 2], &self.texels[j..j + 2]);
+            [r0[0], r0[1], r1[0], r1[1]].map(Vec4::from)
+        } else {
+            [
+                self.texel(x0, y0),
+                self.texel(x0 + 1, y0),
+                self.texel(x0, y0 + 1),
+                self.texel(x0 + 1, y0 + 1),
+            ]
+        };
+        let a = t00.lerp(t10, tx);
+        let b = t01.lerp(t11, tx);
         a.lerp(b, ty)
     }
 
