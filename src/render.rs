@@ -49,9 +49,9 @@ pub struct PreparedScene {
 impl PreparedScene {
     pub fn new(scene: Scene) -> PreparedScene {
         let start = Instant::now();
-        let tris: Vec<[Vec3; 3]> = (0..scene.triangle_count())
-            .map(|t| scene.triangle(t))
-            .collect();
+        let tris: Vec<[Vec3; 3]> = crate::bvh::par_map(&scene.indices, |&[a, b, c]| {
+            [a, b, c].map(|i| Vec3::from(scene.positions[i as usize]))
+        });
         let bvh = Bvh::build(&tris);
         let bvh_seconds = start.elapsed().as_secs_f64();
         let tri_normal = tris

@@ -44,7 +44,7 @@ const PAR_MIN: usize = 4096;
 
 /// `items.iter().map(f).collect()`, in parallel above [`PAR_MIN`] items
 /// (in order either way).
-fn par_map<T: Sync, U: Send>(items: &[T], f: impl Fn(&T) -> U + Sync + Send) -> Vec<U> {
+pub(crate) fn par_map<T: Sync, U: Send>(items: &[T], f: impl Fn(&T) -> U + Sync + Send) -> Vec<U> {
     if items.len() < PAR_MIN {
         items.iter().map(f).collect()
     } else {
