@@ -16,6 +16,10 @@
 //!    (clearing and sweeping 3 × `bins` buckets) outweighs the triangles
 //!    themselves, the same sweep runs over the centroids sorted along each
 //!    axis instead: every object split, the exact SAH optimum, for less work.
+//!    Such a subtree is sorted once, at its root ([`build_small`]); its
+//!    nodes split those orders stably instead of sorting again. Large nodes
+//!    bin into two sets of bins (even and odd primitives), so that runs of
+//!    neighbouring triangles in one bin do not serialise on its updates.
 //! 3. A leaf is made when the best split is no cheaper than the leaf cost
 //!    `C_isect·N` and `N <= max_leaf`. Nodes with more triangles are always
 //!    split; when no plane separates them (all centroids equal, non-finite
@@ -66,6 +70,9 @@ const PAR_THRESHOLD: usize = 4096;
 const PAR_NODE: usize = 1 << 16;
 /// Triangles per task of the parallel binning.
 const CHUNK: usize = 1 << 14;
+/// Nodes with at least this many triangles bin into two sets of bins
+/// ([`Bins::of`]); below it clearing the second set costs more than it saves.
+const TWO_SETS: usize = 128;
 
 /// Slot filler for a node written later.
 const PLACEHOLDER: Node = Node {
@@ -378,6 +385,9 @@ fn build_seq(
     out: &mut Vec<Node>,
     slot: usize,
 ) {
+    if part.len() <= SMALL {
+        return build_small(&mut part, first, bounds.geom, depth, params, out, slot);
+    }
     let geom = bounds.geom.aabb();
     match split(&mut part, &bounds, depth, params) {
         None => out[slot] = Node::leaf(&geom, first, part.len() as u32),
@@ -416,9 +426,6 @@ fn split(
         // node compares as "no gain" instead of producing NaN.
         let leaf_cost = params.c_isect * n as f32 * bounds.geom.area();
         let worth = |cost: f32| cost < leaf_cost || n > params.max_leaf as usize;
-        if n <= SMALL {
-            return object_split(part, bounds, params, worth);
-        }
         let found = match params.bins {
             ..=16 => best_binned_split::<16>(part.prims, bounds, params),
             17..=32 => best_binned_split::<32>(part.prims, bounds, params),
@@ -495,19 +502,40 @@ impl<const N: usize> Bins<N> {
         count: [[0; N]; 3],
     };
 
-    fn of(prims: &[PrimRef], map: &BinMap) -> Bins<N> {
-        let mut b = Self::EMPTY;
-        for p in prims {
-            let k = map.index(c2(p));
-            for a in 0..3 {
-                // `& (N − 1)` is the identity (k < bins <= N, a power of two)
-                // and lets the compiler drop the bounds check.
-                let k = k[a] & (N - 1);
-                b.bounds[a][k].grow(p);
-                b.count[a][k] += 1;
-            }
+    #[inline(always)]
+    fn add(&mut self, p: &PrimRef, map: &BinMap) {
+        let k = map.index(c2(p));
+        for a in 0..3 {
+            // `& (N − 1)` is the identity (k < bins <= N, a power of two)
+            // and lets the compiler drop the bounds check.
+            let k = k[a] & (N - 1);
+            self.bounds[a][k].grow(p);
+            self.count[a][k] += 1;
         }
-        b
+    }
+
+    fn of(prims: &[PrimRef], map: &BinMap) -> Bins<N> {
+        if prims.len() < TWO_SETS {
+            let mut b = Self::EMPTY;
+            for p in prims {
+                b.add(p, map);
+            }
+            return b;
+        }
+        // Neighbouring triangles of a mesh mostly fall in the same bins, so
+        // with one set every update would wait for the previous one's store
+        // of the same bin; even and odd primitives go to two sets instead,
+        // merged at the end (min/max and counts merge exactly).
+        let mut b = [Self::EMPTY; 2];
+        let mut pairs = prims.chunks_exact(2);
+        for pair in &mut pairs {
+            b[0].add(&pair[0], map);
+            b[1].add(&pair[1], map);
+        }
+        for p in pairs.remainder() {
+            b[0].add(p, map);
+        }
+        b[0].merge(&b[1])
     }
 
     fn merge(mut self, o: &Bins<N>) -> Bins<N> {
@@ -607,102 +635,246 @@ fn sah_sweep<'b>(
     best
 }
 
-/// The exact SAH optimum for a node of at most [`SMALL`] triangles: the
-/// centroids sorted along each axis ([`sort_along`]), every object split swept, the node reordered along the best
-/// axis. Returns the split, or `None` for a leaf (`worth(cost·A)` false).
-/// Ties go to the lower axis and split.
-fn object_split(
+/// Builds the subtree of at most [`SMALL`] triangles over `part`, its root
+/// at `out[slot]`, with the exact SAH optimum at every node: the centroids
+/// are sorted along each axis once, here ([`sort_along`]), and every node
+/// sweeps all object splits of its slices of those orders. A split takes
+/// the first `k` of the best axis's order and partitions the other two
+/// orders stably, so every child's slices are still sorted and nothing is
+/// sorted again below the root. Ties go to the lower axis and split. The
+/// triangles are written back once at the end, each leaf's in its parent's
+/// split-axis order (the root, if a leaf, keeps its order).
+fn build_small(
     part: &mut Part,
-    bounds: &Bounds,
+    first: u32,
+    geom: Box3,
+    depth: u32,
     params: &BuildParams,
-    worth: impl Fn(f32) -> bool,
-) -> Option<(usize, Bounds, Bounds)> {
+    out: &mut Vec<Node>,
+    slot: usize,
+) {
     let n = part.len();
-    debug_assert!((2..=SMALL).contains(&n));
-    // (cost, axis, k); with only non-finite costs, the x order split in half.
-    let mut best = (f32::INFINITY, 0, n / 2);
-    let mut order = [[0u8; SMALL]; 3];
-    for (a, order) in order.iter_mut().enumerate() {
-        let order = &mut order[..n];
-        sort_along(part, a, order);
-        let sweep = sah_sweep(
-            n,
-            |k| (&part.prims[order[k] as usize], 1),
-            n as u32,
-            bounds.geom.area(),
-            params,
-        );
-        if let Some((k, cost)) = sweep {
-            if cost < best.0 {
-                best = (cost, a, k);
-            }
-        }
+    debug_assert!((1..=SMALL).contains(&n));
+    let mut s = Small {
+        prims: part.prims,
+        order: [[0; SMALL]; 3],
+        layout: [0; SMALL],
+        params,
+    };
+    for (a, order) in s.order.iter_mut().enumerate() {
+        sort_along(part, a, &mut order[..n]);
     }
-    let (cost, axis, k) = best;
-    if !worth(cost) {
-        return None;
-    }
+    s.node(0, n, first, geom, depth, None, out, slot);
     let mut tmp = [(Box3::EMPTY, 0u32); SMALL];
-    for (t, &i) in tmp.iter_mut().zip(&order[axis][..n]) {
+    for (t, &i) in tmp.iter_mut().zip(&s.layout[..n]) {
         *t = (part.prims[i as usize], part.ids[i as usize]);
     }
     for (i, &(p, id)) in tmp[..n].iter().enumerate() {
         part.prims[i] = p;
         part.ids[i] = id;
     }
-    Some((
-        k,
-        Bounds::of(&part.prims[..k]),
-        Bounds::of(&part.prims[k..]),
-    ))
+}
+
+/// State of [`build_small`]: positions are local (`0..part.len()`).
+struct Small<'a> {
+    /// The subtree's primitives, untouched until it is built.
+    prims: &'a [PrimRef],
+    /// Per axis, the positions sorted by centroid; a node owns the same
+    /// range `lo..hi` of all three, each range still sorted.
+    order: [[u8; SMALL]; 3],
+    /// The final order: which position goes to each slot.
+    layout: [u8; SMALL],
+    params: &'a BuildParams,
+}
+
+impl Small<'_> {
+    /// Bounds of the primitives at `positions`.
+    fn bounds(&self, positions: &[u8]) -> Box3 {
+        let mut b = Box3::EMPTY;
+        for &i in positions {
+            b.grow(&self.prims[i as usize]);
+        }
+        b
+    }
+
+    /// The node over `lo..hi` (triangles from `first`) at `out[slot]`;
+    /// `axis`: the order its leaf keeps (its parent's split axis).
+    #[allow(clippy::too_many_arguments)]
+    fn node(
+        &mut self,
+        lo: usize,
+        hi: usize,
+        first: u32,
+        geom: Box3,
+        depth: u32,
+        axis: Option<usize>,
+        out: &mut Vec<Node>,
+        slot: usize,
+    ) {
+        let m = hi - lo;
+        match self.decide(lo, hi, &geom, depth) {
+            None => {
+                for i in lo..hi {
+                    self.layout[i] = axis.map_or(i as u8, |a| self.order[a][i]);
+                }
+                out[slot] = Node::leaf(&geom.aabb(), first, m as u32);
+            }
+            Some((a, k)) => {
+                // Stable partition of the other two orders by side.
+                let mut left = [false; SMALL];
+                for &i in &self.order[a][lo..lo + k] {
+                    left[i as usize] = true;
+                }
+                for b in (0..3).filter(|&b| b != a) {
+                    let mut tmp = [0u8; SMALL];
+                    let src = &self.order[b][lo..hi];
+                    let mut l = 0;
+                    let mut r = k;
+                    for &i in src {
+                        if left[i as usize] {
+                            tmp[l] = i;
+                            l += 1;
+                        } else {
+                            tmp[r] = i;
+                            r += 1;
+                        }
+                    }
+                    self.order[b][lo..hi].copy_from_slice(&tmp[..m]);
+                }
+                let lb = self.bounds(&self.order[a][lo..lo + k]);
+                let rb = self.bounds(&self.order[a][lo + k..hi]);
+                let child = out.len();
+                out.push(PLACEHOLDER);
+                out.push(PLACEHOLDER);
+                out[slot] = Node::interior(&geom.aabb(), child as u32);
+                let mid = lo + k;
+                self.node(lo, mid, first, lb, depth + 1, Some(a), out, child);
+                let right_first = first + k as u32;
+                self.node(mid, hi, right_first, rb, depth + 1, Some(a), out, child + 1);
+            }
+        }
+    }
+
+    /// `None` for a leaf, else `(axis, k)`: the first `k` of the axis's
+    /// order go left. The SAH optimum over every object split (leaf when not
+    /// cheaper and the leaf size allows); past the depth budget an
+    /// object-median split along the widest centroid axis (as
+    /// [`median_split`], whose ties by id the orders share).
+    fn decide(&self, lo: usize, hi: usize, geom: &Box3, depth: u32) -> Option<(usize, usize)> {
+        let m = hi - lo;
+        let params = self.params;
+        if m <= 1 {
+            return None;
+        }
+        if depth + ceil_log2(m) >= DEPTH_LIMIT {
+            if m <= params.max_leaf as usize {
+                return None;
+            }
+            let mut cent = Box3::EMPTY;
+            for &i in &self.order[0][lo..hi] {
+                cent.grow_point(c2(&self.prims[i as usize]));
+            }
+            let ext = cent.aabb().diagonal();
+            let axis = if ext.x >= ext.y && ext.x >= ext.z {
+                0
+            } else if ext.y >= ext.z {
+                1
+            } else {
+                2
+            };
+            return Some((axis, m / 2));
+        }
+        // Both costs are scaled by the node's area A (see `split`).
+        let area = geom.area();
+        let leaf_cost = params.c_isect * m as f32 * area;
+        // (cost, axis, k); with only non-finite costs, the x order split in half.
+        let mut best = (f32::INFINITY, 0, m / 2);
+        for a in 0..3 {
+            let order = &self.order[a][lo..hi];
+            let sweep = sah_sweep(
+                m,
+                |k| (&self.prims[order[k] as usize], 1),
+                m as u32,
+                area,
+                params,
+            );
+            if let Some((k, cost)) = sweep {
+                if cost < best.0 {
+                    best = (cost, a, k);
+                }
+            }
+        }
+        let (cost, axis, k) = best;
+        (cost < leaf_cost || m > params.max_leaf as usize).then_some((axis, k))
+    }
 }
 
 /// `order` (of length `part.len()`) set to the positions sorted by centroid
-/// along `axis` (`f32::total_cmp` order), ties by position, which earlier
-/// steps fixed deterministically. Sorts `(centroid bits, position)` keys
-/// packed in a `u64` by insertion (at most [`SMALL`] of them).
+/// along `axis` (`f32::total_cmp` order), ties by triangle id, so that a
+/// subset of an order is in the order it would sort to by itself (what
+/// [`build_small`] relies on). Sorts `(centroid bits, id)` keys packed in a
+/// `u64` by insertion (at most [`SMALL`] of them), the positions alongside.
 fn sort_along(part: &Part, axis: usize, order: &mut [u8]) {
-    let mut keys = [0u64; SMALL];
+    let mut keys = [(0u64, 0u8); SMALL];
     let n = order.len();
-    for (i, (k, p)) in keys.iter_mut().zip(part.prims.iter()).enumerate() {
+    for (i, (k, (p, &id))) in keys
+        .iter_mut()
+        .zip(part.prims.iter().zip(part.ids.iter()))
+        .enumerate()
+    {
         // The bit pattern that orders as `total_cmp` does.
         let b = c2(p)[axis].to_bits();
         let ordered = if b >> 31 == 1 { !b } else { b | 1 << 31 };
-        *k = (ordered as u64) << 32 | i as u64;
+        *k = ((ordered as u64) << 32 | id as u64, i as u8);
     }
     let keys = &mut keys[..n];
     for i in 1..n {
         let k = keys[i];
         let mut j = i;
-        while j > 0 && keys[j - 1] > k {
+        while j > 0 && keys[j - 1].0 > k.0 {
             keys[j] = keys[j - 1];
             j -= 1;
         }
         keys[j] = k;
     }
     for (o, k) in order.iter_mut().zip(keys.iter()) {
-        *o = *k as u8;
+        *o = k.1;
     }
 }
 
 /// In-place partition: primitives with `left(p)` go first. Computes both
 /// sides' bounds on the way.
+///
+/// Hoare's scheme: runs already on their side are skipped from both ends
+/// and only misplaced pairs swapped. Mesh triangles are stored coherently,
+/// so sides come in long runs, the branches predict well, and few of the
+/// 36-byte primitive-and-id pairs move (an always-swapping branch-free
+/// Lomuto loop was slower on the sphere and the glTF scenes; only on a
+/// random soup was it faster).
 fn partition(part: &mut Part, left: impl Fn(&PrimRef) -> bool) -> (usize, Bounds, Bounds) {
     let mut lb = Bounds::EMPTY;
     let mut rb = Bounds::EMPTY;
     let mut i = 0;
     let mut j = part.len();
-    while i < j {
-        let p = part.prims[i];
-        if left(&p) {
-            lb.grow(&p);
+    loop {
+        while i < j && left(&part.prims[i]) {
+            lb.grow(&part.prims[i]);
             i += 1;
-        } else {
-            rb.grow(&p);
-            j -= 1;
-            part.prims.swap(i, j);
-            part.ids.swap(i, j);
         }
+        while i < j && !left(&part.prims[j - 1]) {
+            rb.grow(&part.prims[j - 1]);
+            j -= 1;
+        }
+        if i >= j {
+            break;
+        }
+        // `prims[i]` goes right and `prims[j − 1]` left.
+        part.prims.swap(i, j - 1);
+        part.ids.swap(i, j - 1);
+        lb.grow(&part.prims[i]);
+        rb.grow(&part.prims[j - 1]);
+        i += 1;
+        j -= 1;
     }
     debug_assert!(i > 0 && i < part.len());
     (i, lb, rb)
