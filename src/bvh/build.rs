@@ -42,7 +42,7 @@
 
 use super::node::Node;
 use crate::geometry::Aabb;
-use glam::{Vec3, Vec3A};
+use glam::{Vec3, Vec3A, Vec3Swizzles};
 use rayon::prelude::*;
 
 /// SAH cost of one traversal step (testing a node pair's boxes), relative to [`C_ISECT`].
@@ -129,10 +129,17 @@ impl Box3 {
         self.hi = self.hi.max(p);
     }
 
-    /// [`Aabb::area`], computed the same way.
+    /// [`Aabb::area`] on the SIMD lanes: the same emptiness test and the same
+    /// products summed in the same order, so the same bits, without moving
+    /// the box out of its registers first.
     #[inline(always)]
     fn area(&self) -> f32 {
-        self.aabb().area()
+        if self.lo.cmpgt(self.hi).any() {
+            return 0.0;
+        }
+        let d = self.hi - self.lo;
+        let p = d * d.yzx();
+        2.0 * (p.x + p.y + p.z)
     }
 
     #[inline(always)]
