@@ -31,8 +31,9 @@
 //! them, though rays flatter NEE: on ToyCar NEE traces 1.24× the rays of the
 //! naive estimator per sample and takes 1.6–1.7× the time, because its shadow
 //! rays cross the car and its light pick searches a CDF of 88,837 lights).
-//! The pilot seeds differ from the render's, so the samples that chose
-//! the estimator are not the ones the image averages. The pilot runs on the
+//! The pilot has a fixed seed of its own ([`PILOT_SEED`]), not the render's:
+//! the choice is a function of the scene and the settings, the same for every
+//! `--seed`, so it is not random with respect to the samples the image averages. The pilot runs on the
 //! CPU kernel for every backend: its figures are properties of the estimator,
 //! not of the device, and its cost is a few thousand samples per candidate.
 
@@ -53,8 +54,15 @@ pub const MIN_PILOT_PIXELS: u32 = 256;
 pub const PILOT_SHARE: u64 = 16;
 /// Samples per pixel and pilot seed.
 pub const PILOT_SPP: u32 = 4;
-/// Mixed into the render's seed to make the two pilot seeds.
+/// Mixed into the pilot seed to make the two seeds of its estimates.
 const PILOT_TAG: u32 = 0x9e37_79b9;
+/// The pilot's seed: fixed, not the render's `--seed`, so that renders of one
+/// scene with one set of settings choose the same estimator whatever their
+/// seeds, and `--seed` changes only the noise. (Two renders compared with a
+/// per-pixel test, as the stress suite's as-loaded vs rescaled models are,
+/// must not run different estimators; ToyCar without a sky is a near tie,
+/// NEE 1.28× ahead, and flipped with the seed.)
+pub const PILOT_SEED: u32 = 0x5eed_0001;
 
 /// What `--estimator` asks for: one estimator, or the pilot's choice.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
@@ -166,7 +174,7 @@ pub fn pilot_pixels(width: u32, height: u32, max_pixels: u32) -> Vec<(u32, u32)>
         .collect()
 }
 
-/// The two pilot seeds of a render with `seed`.
+/// The two seeds of a pilot with `seed`.
 fn pilot_seeds(seed: u32) -> [u32; 2] {
     let h = pcg4d([seed, PILOT_TAG, 0, 0]);
     [h[0], h[1]]
@@ -181,9 +189,14 @@ struct CandidateRun {
 }
 
 /// Renders the pilot pixels with `p` (its estimator and specialisation fixed).
-fn run_candidate(ps: &PreparedScene, p: &KernelParams, pixels: &[(u32, u32)]) -> CandidateRun {
+fn run_candidate(
+    ps: &PreparedScene,
+    p: &KernelParams,
+    pixels: &[(u32, u32)],
+    pilot_seed: u32,
+) -> CandidateRun {
     let kernel = path_kernel(p.spec);
-    let seeds = pilot_seeds(p.seed);
+    let seeds = pilot_seeds(pilot_seed);
     let start = Instant::now();
     let per_pixel: Vec<([DVec3; 2], u64)> = pixels
         .par_iter()
@@ -284,6 +297,19 @@ pub fn choose_estimator(
     choice: EstimatorChoice,
     allowed: SkipSet,
 ) -> (Estimator, Option<PilotReport>) {
+    choose_estimator_seeded(ps, base, spp, choice, allowed, PILOT_SEED)
+}
+
+/// [`choose_estimator`] with another pilot seed than [`PILOT_SEED`]: for
+/// studying the pilot's own noise (`tests/pilot.rs` averages over seeds).
+pub fn choose_estimator_seeded(
+    ps: &PreparedScene,
+    base: &KernelParams,
+    spp: u32,
+    choice: EstimatorChoice,
+    allowed: SkipSet,
+    pilot_seed: u32,
+) -> (Estimator, Option<PilotReport>) {
     let trivial = |chosen: Estimator, reason: &str| {
         let report = PilotReport {
             chosen,
@@ -325,7 +351,7 @@ pub fn choose_estimator(
                 ..*base
             };
             p.spec = Specialization::choose(&features, &p, allowed);
-            run_candidate(ps, &p, &pixels)
+            run_candidate(ps, &p, &pixels, pilot_seed)
         })
         .collect();
     let candidates = figures(&runs);
@@ -417,8 +443,8 @@ mod tests {
     }
 
     #[test]
-    fn the_two_pilot_seeds_differ_from_each_other_and_the_render_seed() {
-        for seed in [0, 1, 2, 0x7e7e_7e7e, u32::MAX] {
+    fn the_two_pilot_seeds_differ_from_each_other_and_the_pilot_seed() {
+        for seed in [PILOT_SEED, 0, 1, 2, 0x7e7e_7e7e, u32::MAX] {
             let [a, b] = pilot_seeds(seed);
             assert!(a != b && a != seed && b != seed, "{seed}");
         }

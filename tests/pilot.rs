@@ -7,7 +7,9 @@ mod common;
 
 use common::prepared;
 use hemi::cpu::kernel::{trace_path, Estimator, RayCounts};
-use hemi::pilot::{pilot_budget, pilot_pixels, EstimatorChoice, PILOT_SPP};
+use hemi::pilot::{
+    choose_estimator_seeded, pilot_budget, pilot_pixels, EstimatorChoice, PILOT_SPP,
+};
 use hemi::render::{kernel_params, render, NoProgress, PreparedScene, RenderSettings};
 use hemi::scene::{builtin, Scene};
 use hemi::specialize::{SkipSet, Specialization};
@@ -155,6 +157,36 @@ fn the_choice_and_the_image_do_not_depend_on_the_thread_count() {
 }
 
 #[test]
+fn the_choice_does_not_depend_on_the_render_seed() {
+    // ToyCar-like near ties flipped with the seed when the pilot took its
+    // seeds from the render's; now the pilot's figures are the same bits.
+    let ps = prepared(cornell_with_a_hidden_light());
+    let figures = |seed| {
+        let s = RenderSettings {
+            seed,
+            sky: Some([1.0; 3]),
+            ..settings()
+        };
+        let p = render(&ps, &s, &mut NoProgress)
+            .unwrap()
+            .1
+            .estimator_pilot
+            .unwrap();
+        (
+            p.chosen,
+            p.candidates
+                .iter()
+                .map(|c| c.work.to_bits())
+                .collect::<Vec<_>>(),
+        )
+    };
+    let first = figures(0);
+    for seed in [1, 7, 0xdead_beef] {
+        assert_eq!(figures(seed), first, "seed {seed}");
+    }
+}
+
+#[test]
 fn auto_renders_the_same_bytes_as_the_estimator_it_chose() {
     for scene in [builtin::cornell_box(), cornell_with_a_hidden_light()] {
         let ps = prepared(scene);
@@ -193,10 +225,17 @@ fn the_pilot_variance_is_the_variance_of_a_pilot_spp_estimate() {
     };
     const PILOTS: u32 = 8;
     let mut pilot_mean = [0.0f64; 2];
+    let base = kernel_params(
+        &ps,
+        &RenderSettings {
+            estimator: EstimatorChoice::Nee,
+            ..s.clone()
+        },
+    );
     for seed in 0..PILOTS {
-        let (_, report) =
-            render(&ps, &RenderSettings { seed, ..s.clone() }, &mut NoProgress).unwrap();
-        let pilot = report.estimator_pilot.unwrap();
+        let (_, pilot) =
+            choose_estimator_seeded(&ps, &base, s.spp, EstimatorChoice::Auto, SkipSet::ALL, seed);
+        let pilot = pilot.unwrap();
         for (m, c) in pilot_mean.iter_mut().zip(&pilot.candidates) {
             *m += c.rel_variance / PILOTS as f64;
         }
