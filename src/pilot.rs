@@ -13,9 +13,9 @@
 //! * `rel_variance`: the variance of a [`PILOT_SPP`]-sample pixel estimate,
 //!   relative as in the bench's relMSE (`/(m² + 0.01)`, `m` the median of the
 //!   pixel's pilot estimates, see [`figures`]), averaged over up to
-//!   [`PILOT_PIXELS`] pixels on a regular grid over the image (fewer for a
-//!   short render: the pilot's samples stay under 1/[`PILOT_SHARE`] of the
-//!   render's, down to [`MIN_PILOT_PIXELS`]; see [`pilot_budget`]). Each pixel is
+//!   [`PILOT_PIXELS`] pixels on a regular grid over the image, whatever the
+//!   render's spp (a choice that changed with spp would mix estimators along
+//!   one convergence curve). Each pixel is
 //!   rendered twice with two pilot seeds; for two independent estimates `A`,
 //!   `B` of one mean, `(A − B)²/2` is an unbiased estimate of the variance of
 //!   either. Independent seeds are independent scrambles of the Sobol
@@ -23,7 +23,11 @@
 //! * `rays_per_sample`: camera, bounce and shadow rays per sample.
 //!
 //! The candidate with the smaller `rel_variance × rays_per_sample`, the work
-//! to reach a given error, is chosen (NEE on a tie). Rays, not seconds, are
+//! to reach a given error, is chosen — the naive one only when its saving is
+//! at least [`NAIVE_EVIDENCE_Z`] standard errors above zero over the pixels
+//! (NEE, the seed's estimator, otherwise: EmissiveStrengthTest at 48×32 is
+//! firefly-dominated, and its bare comparison flipped between 748 and 1014
+//! pilot pixels). Rays, not seconds, are
 //! the cost because they are deterministic: the choice, and so the image,
 //! depends only on the scene, the settings and `--seed`, never on the
 //! machine's load or the thread count (traversal is most of a sample's time,
@@ -48,10 +52,9 @@ use std::time::Instant;
 
 /// Most pixels the pilot renders (a regular grid over the image).
 pub const PILOT_PIXELS: u32 = 1024;
-/// Fewest pixels the pilot renders (every pixel of a smaller image).
-pub const MIN_PILOT_PIXELS: u32 = 256;
-/// Between those, the pilot's samples are at most this fraction of the render's.
-pub const PILOT_SHARE: u64 = 16;
+/// The evidence the naive estimator needs: its per-pixel saving in work at
+/// least this many standard errors above zero (one-sided, p ≈ 0.001).
+pub const NAIVE_EVIDENCE_Z: f64 = 3.0;
 /// Samples per pixel and pilot seed.
 pub const PILOT_SPP: u32 = 4;
 /// Mixed into the pilot seed to make the two seeds of its estimates.
@@ -111,6 +114,9 @@ pub struct PilotCandidate {
 pub struct PilotReport {
     pub chosen: Estimator,
     pub reason: String,
+    /// Standard errors by which the naive estimator's saving exceeds zero
+    /// (0 where no pilot ran); it is chosen above [`NAIVE_EVIDENCE_Z`].
+    pub evidence_z: f64,
     /// Pixels rendered per candidate (0 when no pilot was needed).
     pub pixels: u32,
     /// Samples per pixel per candidate (two seeds × [`PILOT_SPP`]).
@@ -143,17 +149,6 @@ impl PilotReport {
         }
         s
     }
-}
-
-/// How many pilot pixels a render of `spp` samples per pixel (`u32::MAX`
-/// for a time budget) gets: both candidates' samples (`2 × 2 ×
-/// PILOT_SPP` a pixel) within `1/PILOT_SHARE` of the render's, clamped to
-/// `MIN_PILOT_PIXELS ..= PILOT_PIXELS`.
-pub fn pilot_budget(width: u32, height: u32, spp: u32) -> u32 {
-    let render_samples = width as u64 * height as u64 * spp as u64;
-    let per_pixel = 2 * 2 * PILOT_SPP as u64;
-    (render_samples / (PILOT_SHARE * per_pixel)).clamp(MIN_PILOT_PIXELS as u64, PILOT_PIXELS as u64)
-        as u32
 }
 
 /// The pilot grid: the centres of `nx × ny ≤ max_pixels` equal cells with
@@ -237,7 +232,7 @@ fn run_candidate(
 /// weights run high instead: NEE's figure there is 1.2–1.4× its spread, the
 /// naive one's 1.0× — an error towards the estimator with fireflies being
 /// seen as noisy, which is what they are.
-fn figures(runs: &[CandidateRun]) -> Vec<PilotCandidate> {
+fn figures(runs: &[CandidateRun]) -> (Vec<PilotCandidate>, Vec<Vec<f64>>) {
     let pixels = runs[0].means.len();
     let weight: Vec<DVec3> = (0..pixels)
         .map(|i| {
@@ -249,11 +244,11 @@ fn figures(runs: &[CandidateRun]) -> Vec<PilotCandidate> {
         })
         .collect();
     let samples = (pixels as u64 * 2 * PILOT_SPP as u64).max(1) as f64;
-    runs.iter()
+    // Per pixel, per candidate: the relative variance of its estimate.
+    let per_pixel: Vec<Vec<f64>> = runs
+        .iter()
         .map(|r| {
-            // Summed in pixel order: the same figures for any thread count.
-            let rel_variance = r
-                .means
+            r.means
                 .iter()
                 .zip(&weight)
                 .map(|([a, b], w)| {
@@ -261,8 +256,15 @@ fn figures(runs: &[CandidateRun]) -> Vec<PilotCandidate> {
                     let d = *a - *b;
                     (d * d * 0.5 * *w).element_sum() / 3.0
                 })
-                .sum::<f64>()
-                / pixels.max(1) as f64;
+                .collect()
+        })
+        .collect();
+    let candidates = runs
+        .iter()
+        .zip(&per_pixel)
+        .map(|(r, v)| {
+            // Summed in pixel order: the same figures for any thread count.
+            let rel_variance = v.iter().sum::<f64>() / pixels.max(1) as f64;
             let rays_per_sample = r.rays as f64 / samples;
             PilotCandidate {
                 estimator: r.estimator,
@@ -272,7 +274,36 @@ fn figures(runs: &[CandidateRun]) -> Vec<PilotCandidate> {
                 seconds_per_sample: r.seconds / samples,
             }
         })
-        .collect()
+        .collect();
+    (candidates, per_pixel)
+}
+
+/// How many standard errors the naive estimator's saving in work is above
+/// zero: the per-pixel differences `work_NEE − work_naive` (each pixel's
+/// relative variance × the candidate's rays per sample), their mean over
+/// their standard error. Both candidates render the same pixels with the same
+/// seeds, so much of the two variances' noise is shared and cancels here.
+fn naive_evidence(candidates: &[PilotCandidate], per_pixel: &[Vec<f64>]) -> f64 {
+    let (nee, naive) = (&candidates[0], &candidates[1]);
+    let d: Vec<f64> = per_pixel[0]
+        .iter()
+        .zip(&per_pixel[1])
+        .map(|(v_nee, v_naive)| v_nee * nee.rays_per_sample - v_naive * naive.rays_per_sample)
+        .collect();
+    let n = d.len() as f64;
+    if n < 2.0 {
+        return 0.0;
+    }
+    let mean = d.iter().sum::<f64>() / n;
+    let var = d.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / (n - 1.0);
+    let se = (var / n).sqrt();
+    if se > 0.0 {
+        mean / se
+    } else if mean > 0.0 {
+        f64::INFINITY
+    } else {
+        0.0
+    }
 }
 
 /// The median of `v` (the mean of the two middle values for an even count).
@@ -287,17 +318,15 @@ fn median(mut v: Vec<f64>) -> f64 {
 }
 
 /// Resolves `choice` for a render of `ps` with `base` (whose `estimator` and
-/// `spec` are ignored) at `spp` samples per pixel: a named estimator as it
-/// is, `Auto` by the pilot (see the module docs). `allowed` is the render's
+/// `spec` are ignored): a named estimator as it is, `Auto` by the pilot (see the module docs). `allowed` is the render's
 /// `--skips`. Runs on the current rayon pool.
 pub fn choose_estimator(
     ps: &PreparedScene,
     base: &KernelParams,
-    spp: u32,
     choice: EstimatorChoice,
     allowed: SkipSet,
 ) -> (Estimator, Option<PilotReport>) {
-    choose_estimator_seeded(ps, base, spp, choice, allowed, PILOT_SEED)
+    choose_estimator_seeded(ps, base, choice, allowed, PILOT_SEED)
 }
 
 /// [`choose_estimator`] with another pilot seed than [`PILOT_SEED`]: for
@@ -305,7 +334,6 @@ pub fn choose_estimator(
 pub fn choose_estimator_seeded(
     ps: &PreparedScene,
     base: &KernelParams,
-    spp: u32,
     choice: EstimatorChoice,
     allowed: SkipSet,
     pilot_seed: u32,
@@ -314,6 +342,7 @@ pub fn choose_estimator_seeded(
         let report = PilotReport {
             chosen,
             reason: reason.into(),
+            evidence_z: 0.0,
             pixels: 0,
             spp: 0,
             candidates: Vec::new(),
@@ -337,11 +366,7 @@ pub fn choose_estimator_seeded(
     }
     let start = Instant::now();
     let features = FeatureSet::analyse(ps, base);
-    let pixels = pilot_pixels(
-        base.width,
-        base.height,
-        pilot_budget(base.width, base.height, spp),
-    );
+    let pixels = pilot_pixels(base.width, base.height, PILOT_PIXELS);
     let runs: Vec<CandidateRun> = [Estimator::Nee, Estimator::Naive]
         .into_iter()
         .map(|estimator| {
@@ -354,17 +379,29 @@ pub fn choose_estimator_seeded(
             run_candidate(ps, &p, &pixels, pilot_seed)
         })
         .collect();
-    let candidates = figures(&runs);
+    let (candidates, per_pixel) = figures(&runs);
+    let evidence_z = naive_evidence(&candidates, &per_pixel);
     let (nee, naive) = (&candidates[0], &candidates[1]);
-    let (chosen, reason) = if naive.work < nee.work {
+    // NEE is the seed's estimator and the default; the pilot leaves it only
+    // on evidence, so that a noisy pilot (fireflies in a few pixels) does not
+    // flip the choice with the image size.
+    let (chosen, reason) = if evidence_z > NAIVE_EVIDENCE_Z {
         (
             Estimator::Naive,
             format!(
-                "the naive estimator needs {:.2}x less work than NEE to the same error",
+                "the naive estimator needs {:.2}x less work than NEE to the same error (z = {evidence_z:.1})",
                 nee.work / naive.work.max(f64::MIN_POSITIVE)
             ),
         )
-    } else if naive.work.is_finite() && nee.work > 0.0 {
+    } else if naive.work < nee.work {
+        (
+            Estimator::Nee,
+            format!(
+                "the naive estimator looks {:.2}x cheaper, but within the pilot's noise (z = {evidence_z:.1} < {NAIVE_EVIDENCE_Z}): NEE",
+                nee.work / naive.work.max(f64::MIN_POSITIVE)
+            ),
+        )
+    } else if nee.work > 0.0 {
         (
             Estimator::Nee,
             format!(
@@ -378,6 +415,7 @@ pub fn choose_estimator_seeded(
     let report = PilotReport {
         chosen,
         reason,
+        evidence_z,
         pixels: pixels.len() as u32,
         spp: 2 * PILOT_SPP,
         candidates,
@@ -425,20 +463,6 @@ mod tests {
                     );
                 }
             }
-        }
-    }
-
-    #[test]
-    fn the_pilot_stays_a_small_share_of_a_long_render() {
-        assert_eq!(pilot_budget(256, 256, 1), MIN_PILOT_PIXELS);
-        assert_eq!(pilot_budget(256, 256, 4), 1024);
-        assert_eq!(pilot_budget(256, 256, 2), 512);
-        assert_eq!(pilot_budget(8, 8, 1), MIN_PILOT_PIXELS);
-        assert_eq!(pilot_budget(512, 512, u32::MAX), PILOT_PIXELS);
-        for spp in [1, 2, 3, 7, 64] {
-            let n = pilot_budget(1024, 1024, spp) as u64;
-            assert!(n * 4 * PILOT_SPP as u64 * PILOT_SHARE <= 1024 * 1024 * spp as u64);
-            assert!(pilot_pixels(1024, 1024, n as u32).len() as u64 <= n);
         }
     }
 

@@ -412,8 +412,7 @@ impl RenderSettings {
 /// global rayon pool.
 pub fn kernel_params(ps: &PreparedScene, settings: &RenderSettings) -> KernelParams {
     let base = kernel_params_with(ps, settings, Estimator::Nee);
-    let (estimator, _) =
-        choose_estimator(ps, &base, settings.spp, settings.estimator, settings.skips);
+    let (estimator, _) = choose_estimator(ps, &base, settings.estimator, settings.skips);
     KernelParams { estimator, ..base }
 }
 
@@ -554,10 +553,9 @@ fn specialized_params(
 ) -> Result<(KernelParams, SpecializationReport, Option<PilotReport>), RenderError> {
     let base = kernel_params_with(ps, settings, Estimator::Nee);
     let (estimator, pilot) = match settings.estimator {
-        EstimatorChoice::Auto => worker_pool(settings.threads)?.install(|| {
-            choose_estimator(ps, &base, settings.spp, settings.estimator, settings.skips)
-        }),
-        named => choose_estimator(ps, &base, settings.spp, named, settings.skips),
+        EstimatorChoice::Auto => worker_pool(settings.threads)?
+            .install(|| choose_estimator(ps, &base, settings.estimator, settings.skips)),
+        named => choose_estimator(ps, &base, named, settings.skips),
     };
     let mut params = KernelParams { estimator, ..base };
     let features = FeatureSet::analyse(ps, &params);

@@ -8,7 +8,7 @@ mod common;
 use common::prepared;
 use hemi::cpu::kernel::{trace_path, Estimator, RayCounts};
 use hemi::pilot::{
-    choose_estimator_seeded, pilot_budget, pilot_pixels, EstimatorChoice, PILOT_SPP,
+    choose_estimator_seeded, pilot_pixels, EstimatorChoice, PILOT_PIXELS, PILOT_SPP,
 };
 use hemi::render::{kernel_params, render, NoProgress, PreparedScene, RenderSettings};
 use hemi::scene::{builtin, Scene};
@@ -72,7 +72,7 @@ fn auto_picks_nee_for_the_cornell_box_small_light() {
     assert!(naive.work > 1.5 * nee.work, "{pilot:?}");
     assert!(nee.rel_variance < naive.rel_variance);
     assert!(nee.rays_per_sample > naive.rays_per_sample);
-    assert_eq!(pilot.pixels, pilot_budget(64, 64, 4));
+    assert_eq!(pilot.pixels, PILOT_PIXELS.min(64 * 64));
     assert_eq!(pilot.spp, 2 * PILOT_SPP);
     assert!(report.seconds.pilot > 0.0);
 }
@@ -234,7 +234,7 @@ fn the_pilot_variance_is_the_variance_of_a_pilot_spp_estimate() {
     );
     for seed in 0..PILOTS {
         let (_, pilot) =
-            choose_estimator_seeded(&ps, &base, s.spp, EstimatorChoice::Auto, SkipSet::ALL, seed);
+            choose_estimator_seeded(&ps, &base, EstimatorChoice::Auto, SkipSet::ALL, seed);
         let pilot = pilot.unwrap();
         for (m, c) in pilot_mean.iter_mut().zip(&pilot.candidates) {
             *m += c.rel_variance / PILOTS as f64;
@@ -242,7 +242,7 @@ fn the_pilot_variance_is_the_variance_of_a_pilot_spp_estimate() {
     }
     // Per pixel and estimator, SEEDS independent PILOT_SPP-sample estimates.
     const SEEDS: u32 = 32;
-    let pixels = pilot_pixels(s.width, s.height, pilot_budget(s.width, s.height, s.spp));
+    let pixels = pilot_pixels(s.width, s.height, PILOT_PIXELS);
     let estimates = |estimator: Estimator| -> Vec<Vec<glam::DVec3>> {
         let mut p = kernel_params(
             &ps,
