@@ -15,11 +15,11 @@
 //!   pixel's pilot estimates, see [`figures`]), averaged over up to
 //!   [`PILOT_PIXELS`] pixels on a regular grid over the image, whatever the
 //!   render's spp (a choice that changed with spp would mix estimators along
-//!   one convergence curve). Each pixel is
-//!   rendered twice with two pilot seeds; for two independent estimates `A`,
-//!   `B` of one mean, `(A − B)²/2` is an unbiased estimate of the variance of
-//!   either. Independent seeds are independent scrambles of the Sobol
-//!   sampler, so the estimate includes what stratification buys.
+//!   one convergence curve). Each pixel is rendered twice with two pilot
+//!   seeds; for two independent estimates `A`, `B` of one mean, `(A − B)²/2`
+//!   is an unbiased estimate of the variance of either. Independent seeds are
+//!   independent scrambles of the Sobol sampler, so the estimate includes what
+//!   stratification buys.
 //! * `rays_per_sample`: camera, bounce and shadow rays per sample.
 //!
 //! The candidate with the smaller `rel_variance × rays_per_sample`, the work
@@ -27,19 +27,25 @@
 //! at least [`NAIVE_EVIDENCE_Z`] standard errors above zero over the pixels
 //! (NEE, the seed's estimator, otherwise: EmissiveStrengthTest at 48×32 is
 //! firefly-dominated, and its bare comparison flipped between 748 and 1014
-//! pilot pixels). Rays, not seconds, are
-//! the cost because they are deterministic: the choice, and so the image,
-//! depends only on the scene, the settings and `--seed`, never on the
-//! machine's load or the thread count (traversal is most of a sample's time,
-//! so the two agree where it matters; `seconds_per_sample` is reported beside
-//! them, though rays flatter NEE: on ToyCar NEE traces 1.24× the rays of the
-//! naive estimator per sample and takes 1.6–1.7× the time, because its shadow
-//! rays cross the car and its light pick searches a CDF of 88,837 lights).
+//! pilot pixels).
+//!
+//! Rays, not seconds, are the cost because they are deterministic: the
+//! choice, and so the image, depends only on the scene and the settings,
+//! never on the machine's load or the thread count. Traversal is most of a
+//! sample's time, so the two mostly agree (`seconds_per_sample` is reported
+//! beside them), though rays flatter NEE: on ToyCar NEE traces 1.24× the rays
+//! of the naive estimator per sample and takes 1.6–1.7× the time, because its
+//! shadow rays cross the car and its light pick searches a CDF of 88,837
+//! lights. The first candidate's `seconds_per_sample` also pays for cold
+//! caches.
+//!
 //! The pilot has a fixed seed of its own ([`PILOT_SEED`]), not the render's:
-//! the choice is a function of the scene and the settings, the same for every
-//! `--seed`, so it is not random with respect to the samples the image averages. The pilot runs on the
-//! CPU kernel for every backend: its figures are properties of the estimator,
-//! not of the device, and its cost is a few thousand samples per candidate.
+//! the choice is the same for every `--seed`, so it is not random with
+//! respect to the samples the image averages. It runs on the CPU kernel for
+//! every backend (its figures are properties of the estimator, not of the
+//! device) and costs up to 2 × 8,192 samples, whatever the render's length:
+//! for a tiny render (64×64 at 1 spp) it is most of the time, and
+//! `--estimator nee` skips it.
 
 use crate::cpu::kernel::{path_kernel, Estimator, KernelParams, RayCounts};
 use crate::render::PreparedScene;
