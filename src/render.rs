@@ -473,40 +473,33 @@ pub fn render(
 ) -> Result<(Accumulator, RenderReport), RenderError> {
     settings.validate()?;
     let mut warnings = ps.scene.warnings.clone();
-    let (params, specialization, pilot) = specialized_params(ps, settings)?;
+    let chosen = choose(ps, settings)?;
+    let params = &chosen.params;
     let mut acc = Accumulator::new(settings.width, settings.height);
     let run = match settings.backend {
-        Backend::Cpu => render_cpu(ps, settings, &params, &mut acc, progress)?,
-        Backend::Vulkan => render_vulkan(ps, settings, &params, &mut acc, progress, &mut warnings)
+        Backend::Cpu => render_cpu(ps, settings, params, &mut acc, progress)?,
+        Backend::Vulkan => render_vulkan(ps, settings, params, &mut acc, progress, &mut warnings)
             .map_err(vulkan_error)?,
         Backend::Auto if settings.device.is_none() && only_cpu_vulkan_devices() => {
             warnings.push(
                 "--backend auto: using the CPU: the only Vulkan devices are CPU implementations (lavapipe), slower than the native CPU path here (BENCHMARKS.md); --backend vulkan or --device uses them anyway".into(),
             );
-            render_cpu(ps, settings, &params, &mut acc, progress)?
+            render_cpu(ps, settings, params, &mut acc, progress)?
         }
         Backend::Auto => {
-            match render_vulkan(ps, settings, &params, &mut acc, progress, &mut warnings) {
+            match render_vulkan(ps, settings, params, &mut acc, progress, &mut warnings) {
                 Ok(run) => run,
                 Err(e) => {
                     warnings.push(format!(
                         "--backend auto: using the CPU because Vulkan failed: {e}"
                     ));
                     acc = Accumulator::new(settings.width, settings.height);
-                    render_cpu(ps, settings, &params, &mut acc, progress)?
+                    render_cpu(ps, settings, params, &mut acc, progress)?
                 }
             }
         }
     };
-    Ok(report(
-        ps,
-        settings,
-        &params,
-        acc,
-        run,
-        (specialization, pilot),
-        warnings,
-    ))
+    Ok(report(ps, settings, chosen, acc, run, warnings))
 }
 
 /// [`render`] on the Vulkan backend with a renderer already made for `ps`
@@ -528,29 +521,26 @@ pub fn render_with(
             ps.scene.source
         )));
     }
-    let (params, specialization, pilot) = specialized_params(ps, settings)?;
+    let chosen = choose(ps, settings)?;
     let mut acc = Accumulator::new(settings.width, settings.height);
-    let run =
-        vulkan_run(ps, settings, &params, &mut acc, progress, renderer).map_err(vulkan_error)?;
+    let run = vulkan_run(ps, settings, &chosen.params, &mut acc, progress, renderer)
+        .map_err(vulkan_error)?;
     let warnings = ps.scene.warnings.clone();
-    Ok(report(
-        ps,
-        settings,
-        &params,
-        acc,
-        run,
-        (specialization, pilot),
-        warnings,
-    ))
+    Ok(report(ps, settings, chosen, acc, run, warnings))
 }
 
-/// The kernel parameters with the estimator and the specialisation [`render`]
-/// chooses for `ps`, and the reports of both choices. The estimator pilot
-/// runs on `settings.threads` workers.
-fn specialized_params(
-    ps: &PreparedScene,
-    settings: &RenderSettings,
-) -> Result<(KernelParams, SpecializationReport, Option<PilotReport>), RenderError> {
+/// What [`render`] chooses for a scene before it renders: the kernel
+/// parameters with the estimator and the specialisation, and the reports of
+/// both choices.
+struct Chosen {
+    params: KernelParams,
+    specialization: SpecializationReport,
+    pilot: Option<PilotReport>,
+}
+
+/// The choices of a render of `ps` with `settings`. The estimator pilot runs
+/// on `settings.threads` workers.
+fn choose(ps: &PreparedScene, settings: &RenderSettings) -> Result<Chosen, RenderError> {
     let base = kernel_params_with(ps, settings, Estimator::Nee);
     let (estimator, pilot) = match settings.estimator {
         EstimatorChoice::Auto => worker_pool(settings.threads)?
@@ -560,8 +550,12 @@ fn specialized_params(
     let mut params = KernelParams { estimator, ..base };
     let features = FeatureSet::analyse(ps, &params);
     params.spec = Specialization::choose(&features, &params, settings.skips);
-    let report = SpecializationReport::new(&features, &params, settings.skips, params.spec);
-    Ok((params, report, pilot))
+    let specialization = SpecializationReport::new(&features, &params, settings.skips, params.spec);
+    Ok(Chosen {
+        params,
+        specialization,
+        pilot,
+    })
 }
 
 /// A rayon pool of `threads` workers (every core for `None`).
@@ -586,12 +580,16 @@ fn vulkan_error(e: crate::vk::VkError) -> RenderError {
 fn report(
     ps: &PreparedScene,
     settings: &RenderSettings,
-    params: &KernelParams,
+    chosen: Chosen,
     acc: Accumulator,
     run: BackendRun,
-    (mut specialization, pilot): (SpecializationReport, Option<PilotReport>),
     warnings: Vec<String>,
 ) -> (Accumulator, RenderReport) {
+    let Chosen {
+        params,
+        mut specialization,
+        pilot,
+    } = chosen;
     specialization.notes = run.notes.clone();
     let rays = run.rays;
     let seconds = run.seconds.max(1e-9);
