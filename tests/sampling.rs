@@ -457,3 +457,29 @@ fn sobol_building_blocks_match_their_definitions() {
         }
     }
 }
+
+/// The CPU tiles' per-pixel seed cache changes no value: with and without it,
+/// every dimension (inside and past the cached pairs) gives the same bits.
+#[test]
+fn cached_pixel_seeds_give_the_same_values() {
+    use hemi::sampling::rng::{PixelSeeds, CACHED_PAIRS};
+    for (pixel, seed) in [(0u32, 0u32), (1, 0), (12345, 7), (u32::MAX, u32::MAX)] {
+        let cache = PixelSeeds::new(pixel, seed);
+        for sample in [0u32, 1, 2, 3, 63, 1000, u32::MAX] {
+            let plain = Rng::new(pixel, sample, seed, Sampler::Sobol);
+            let cached = Rng {
+                cache: Some(&cache),
+                ..plain
+            };
+            for dim in 0..(2 * CACHED_PAIRS as u32 + 8) {
+                assert_eq!(plain.get(dim).to_bits(), cached.get(dim).to_bits());
+                if dim % 2 == 0 {
+                    assert_eq!(
+                        plain.get2(dim).map(f32::to_bits),
+                        cached.get2(dim).map(f32::to_bits)
+                    );
+                }
+            }
+        }
+    }
+}

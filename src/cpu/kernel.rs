@@ -217,8 +217,24 @@ pub fn trace_path_with<const S: u32>(
     sample: u32,
     counts: &mut RayCounts,
 ) -> Vec3 {
-    let pixel = y * p.width + x;
-    let rng = Rng::new(pixel, sample, p.seed, p.sampler);
+    let rng = Rng::new(y * p.width + x, sample, p.seed, p.sampler);
+    trace_path_rng::<S>(ps, p, x, y, &rng, counts)
+}
+
+/// [`trace_path_with`] with the path's random numbers given: `rng` must be
+/// the one of pixel `(x, y)` (a tile passes one with its [`PixelSeeds`]).
+///
+/// [`PixelSeeds`]: crate::sampling::rng::PixelSeeds
+#[inline]
+pub fn trace_path_rng<const S: u32>(
+    ps: &PreparedScene,
+    p: &KernelParams,
+    x: u32,
+    y: u32,
+    rng: &Rng,
+    counts: &mut RayCounts,
+) -> Vec3 {
+    let rng = *rng;
     let mut ray = camera_ray(ps, p, x, y, &rng);
     counts.camera += 1;
     let mut beta = Vec3::ONE;

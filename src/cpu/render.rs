@@ -7,9 +7,11 @@
 //! depends only on (pixel, sample, dimension, seed), so the image is the same
 //! bytes for any thread count and any pass schedule.
 
-use super::kernel::{by_mask, trace_path_with, KernelParams, RayCounts};
+use super::kernel::{by_mask, trace_path_rng, KernelParams, RayCounts};
 use crate::accum::Accumulator;
 use crate::render::{Cancel, PreparedScene, Progress, StopReason};
+use crate::sampling::rng::PixelSeeds;
+use crate::sampling::{Rng, Sampler};
 use rayon::prelude::*;
 use std::time::{Duration, Instant};
 
@@ -62,8 +64,17 @@ fn render_tile<const S: u32>(
     for dy in 0..h {
         for dx in 0..w {
             let i = (dy * w + dx) as usize;
+            let (x, y) = (x0 + dx, y0 + dy);
+            let pixel = y * params.width + x;
+            // The sampler's per-pair seeds, once per pixel and pass (same values).
+            let cache =
+                (params.sampler == Sampler::Sobol).then(|| PixelSeeds::new(pixel, params.seed));
             for s in samples.clone() {
-                let l = trace_path_with::<S>(ps, params, x0 + dx, y0 + dy, s, &mut rays);
+                let rng = Rng {
+                    cache: cache.as_ref(),
+                    ..Rng::new(pixel, s, params.seed, params.sampler)
+                };
+                let l = trace_path_rng::<S>(ps, params, x, y, &rng, &mut rays);
                 if !l.is_finite() {
                     nonfinite += 1;
                     continue;

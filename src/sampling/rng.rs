@@ -143,7 +143,12 @@ fn scrambled_to_unit(reversed_digits: u32, seed: u32) -> f32 {
 /// The `sobol` sampler's value for one (pixel, sample, dimension) under `seed`.
 #[inline(always)]
 pub fn sobol_f32(pixel: u32, sample: u32, dim: u32, seed: u32) -> f32 {
-    let h = sobol_seeds(pixel, dim >> 1, seed);
+    sobol_f32_seeded(sobol_seeds(pixel, dim >> 1, seed), sample, dim)
+}
+
+/// [`sobol_f32`] with the pair's seeds `h` given (from a [`PixelSeeds`]).
+#[inline(always)]
+fn sobol_f32_seeded(h: [u32; 4], sample: u32, dim: u32) -> f32 {
     let i = nested_uniform_scramble(sample, h[0]);
     if dim & 1 == 0 {
         // van der Corput: the digits of weight 2^-(k+1) are the index's bit k.
@@ -157,8 +162,13 @@ pub fn sobol_f32(pixel: u32, sample: u32, dim: u32, seed: u32) -> f32 {
 /// sampler, the same as two [`sobol_f32`] calls at the cost of one shuffle.
 #[inline(always)]
 pub fn sobol2_f32(pixel: u32, sample: u32, dim: u32, seed: u32) -> [f32; 2] {
+    sobol2_f32_seeded(sobol_seeds(pixel, dim >> 1, seed), sample, dim)
+}
+
+/// [`sobol2_f32`] with the pair's seeds `h` given (from a [`PixelSeeds`]).
+#[inline(always)]
+fn sobol2_f32_seeded(h: [u32; 4], sample: u32, dim: u32) -> [f32; 2] {
     debug_assert!(dim & 1 == 0, "pairs start at even dimensions");
-    let h = sobol_seeds(pixel, dim >> 1, seed);
     let i = nested_uniform_scramble(sample, h[0]);
     [
         scrambled_to_unit(i, h[1]),
@@ -192,13 +202,41 @@ impl Dim {
     }
 }
 
+/// Pairs whose Sobol seeds a [`PixelSeeds`] holds: the pixel jitter and the
+/// three pairs of each of the first five vertices.
+pub const CACHED_PAIRS: usize = 1 + 3 * 5;
+
+/// The `sobol` sampler's per-pair seeds of one pixel, which depend on the
+/// pixel, the pair and the seed but not on the sample index: a CPU tile
+/// computes them once per pixel and pass instead of once per sample and pair
+/// (the `pcg4d` behind them was 7–9 % of a Cornell box sample). Values are
+/// unchanged: [`Rng::get`] and [`Rng::get2`] return the same bits with or
+/// without them (`tests/sampling.rs`), so the GPU twin needs no copy.
+#[derive(Clone, Debug)]
+pub struct PixelSeeds {
+    seeds: [[u32; 4]; CACHED_PAIRS],
+}
+
+impl PixelSeeds {
+    pub fn new(pixel: u32, seed: u32) -> PixelSeeds {
+        PixelSeeds {
+            seeds: std::array::from_fn(|pair| sobol_seeds(pixel, pair as u32, seed)),
+        }
+    }
+}
+
 /// The sample values of one path: fixed pixel, sample, seed and sampler.
 #[derive(Clone, Copy, Debug)]
-pub struct Rng {
+pub struct Rng<'a> {
     pub pixel: u32,
     pub sample: u32,
     pub seed: u32,
     pub sampler: Sampler,
+    /// This pixel's pair seeds, when the caller computed them (set with
+    /// `Rng { cache: Some(&seeds), ..Rng::new(…) }`, `seeds` from
+    /// [`PixelSeeds::new`] of the same pixel and seed); later pairs, and every
+    /// pair without it, are computed as needed.
+    pub cache: Option<&'a PixelSeeds>,
 }
 
 const _: () = assert!(
@@ -213,14 +251,24 @@ const _: () = assert!(
     "every 2D decision is one aligned pair of dimensions"
 );
 
-impl Rng {
+impl<'a> Rng<'a> {
     #[inline]
-    pub fn new(pixel: u32, sample: u32, seed: u32, sampler: Sampler) -> Rng {
+    pub fn new(pixel: u32, sample: u32, seed: u32, sampler: Sampler) -> Rng<'a> {
         Rng {
             pixel,
             sample,
             seed,
             sampler,
+            cache: None,
+        }
+    }
+
+    /// The Sobol seeds of dimension pair `pair`.
+    #[inline(always)]
+    fn pair_seeds(&self, pair: u32) -> [u32; 4] {
+        match self.cache {
+            Some(c) if (pair as usize) < CACHED_PAIRS => c.seeds[pair as usize],
+            _ => sobol_seeds(self.pixel, pair, self.seed),
         }
     }
 
@@ -229,7 +277,7 @@ impl Rng {
     pub fn get(&self, dim: u32) -> f32 {
         match self.sampler {
             Sampler::Independent => rand_f32(self.pixel, self.sample, dim, self.seed),
-            Sampler::Sobol => sobol_f32(self.pixel, self.sample, dim, self.seed),
+            Sampler::Sobol => sobol_f32_seeded(self.pair_seeds(dim >> 1), self.sample, dim),
         }
     }
 
@@ -242,7 +290,7 @@ impl Rng {
                 rand_f32(self.pixel, self.sample, dim, self.seed),
                 rand_f32(self.pixel, self.sample, dim + 1, self.seed),
             ],
-            Sampler::Sobol => sobol2_f32(self.pixel, self.sample, dim, self.seed),
+            Sampler::Sobol => sobol2_f32_seeded(self.pair_seeds(dim >> 1), self.sample, dim),
         }
     }
 }
