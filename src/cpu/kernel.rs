@@ -234,8 +234,7 @@ pub fn trace_path_rng<const S: u32>(
     rng: &Rng,
     counts: &mut RayCounts,
 ) -> Vec3 {
-    let rng = *rng;
-    let mut ray = camera_ray(ps, p, x, y, &rng);
+    let mut ray = camera_ray(ps, p, x, y, rng);
     counts.camera += 1;
     let mut beta = Vec3::ONE;
     let mut radiance = Vec3::ZERO;
@@ -287,7 +286,7 @@ pub fn trace_path_rng<const S: u32>(
         if nee {
             radiance += beta
                 * sample_direct::<S>(
-                    ps, p, &rng, bounce, hit.tri, hit_p, origin, n, s.albedo, counts,
+                    ps, p, rng, bounce, hit.tri, hit_p, origin, n, s.albedo, counts,
                 );
             if last_useful && bounce + 2 >= p.max_depth {
                 break;

@@ -203,8 +203,10 @@ impl Dim {
 }
 
 /// Pairs whose Sobol seeds a [`PixelSeeds`] holds: the pixel jitter and the
-/// three pairs of each of the first five vertices.
-pub const CACHED_PAIRS: usize = 1 + 3 * 5;
+/// pairs of the first [`CACHED_VERTICES`] vertices.
+pub const CACHED_PAIRS: usize = (Dim::at(CACHED_VERTICES, 0) / 2) as usize;
+/// Path vertices whose pairs a [`PixelSeeds`] holds.
+const CACHED_VERTICES: u32 = 5;
 
 /// The `sobol` sampler's per-pair seeds of one pixel, which depend on the
 /// pixel, the pair and the seed but not on the sample index: a CPU tile
