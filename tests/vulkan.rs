@@ -465,7 +465,7 @@ fn per_sample_radiance_matches_the_cpu() {
                 for y in 0..s.height {
                     for x in 0..s.width {
                         let cpu = trace_path(&ps, &kp, x, y, sample, &mut cpu_rays);
-                        let g = &b.sums[(y * s.width + x) as usize];
+                        let g = &b.moments[(y * s.width + x) as usize];
                         let diff = (0..3)
                             .map(|c| (g[c] - cpu[c]).abs() / cpu[c].abs().max(1e-3))
                             .fold(0f32, f32::max);
@@ -668,11 +668,72 @@ fn images_taller_than_one_buffer_render_in_bands_with_the_same_result() {
         r.band_bytes = Some(7 * 40 * 32);
         let banded = r.batch(&params, kp.spec, 0, 3).expect("bands");
         assert_eq!(whole.rays, banded.rays);
-        assert!(whole.sums == banded.sums, "banded sums differ");
+        assert!(whole.moments == banded.moments, "banded moments differ");
         println!(
             "bands: 30 rows in bands of 7 give the same {} pixel sums",
-            banded.sums.len()
+            banded.moments.len()
         );
+    });
+}
+
+/// The GPU's per-pixel variance does not depend on how the samples were split
+/// into dispatches, and a pixel whose samples are all equal reports none: the
+/// kernel keeps Welford moments, where f32 sums of x and x² had cancelled to a
+/// variance of rounding noise that changed with the dispatch size (and made a
+/// z-test against the CPU call a lit pixel biased).
+#[test]
+fn gpu_variance_is_the_same_in_one_dispatch_or_many() {
+    with_device("moments", |ctx| {
+        let ps = load("EmissiveStrengthTest/glTF-Binary/EmissiveStrengthTest.glb");
+        let s = RenderSettings {
+            estimator: Estimator::Nee.into(),
+            ..settings(48, 32, 64, 1)
+        };
+        let kp = kernel_params(&ps, &s);
+        let mut r = VulkanRenderer::new(ctx, &ps, false).expect("upload");
+        let params = r.gpu_params(&ps, &kp);
+        let accumulate = |acc: &mut Accumulator, b: &hemi::vk::renderer::Batch| {
+            for i in 0..b.moments.len() {
+                let (sum, sum_sq, nonfinite) = b.pixel_sums(i);
+                assert_eq!(nonfinite, 0);
+                acc.add(i, sum, sum_sq);
+            }
+            acc.spp += b.sample_count;
+        };
+        let mut whole = Accumulator::new(s.width, s.height);
+        let b = r.batch(&params, kp.spec, 0, s.spp).expect("one dispatch");
+        accumulate(&mut whole, &b);
+        let mut split = Accumulator::new(s.width, s.height);
+        for sample in 0..s.spp {
+            let b = r.batch(&params, kp.spec, sample, 1).expect("a dispatch");
+            accumulate(&mut split, &b);
+        }
+        // The CPU, in f64, says which pixels are constant.
+        let cpu = common::render_acc(&ps, &s);
+        let (mut constant, mut worst) = (0, 0f64);
+        for i in 0..whole.sum.len() {
+            for c in 0..3 {
+                let (m, v) = (whole.sum[i][c] / 64.0, whole.sample_variance(i, c));
+                let (ms, vs) = (split.sum[i][c] / 64.0, split.sample_variance(i, c));
+                assert!(
+                    (m - ms).abs() <= 1e-5 * m.abs().max(1e-6),
+                    "pixel {i}: means {m} and {ms}"
+                );
+                if cpu.sample_variance(i, c) <= 1e-12 * m * m {
+                    constant += 1;
+                    assert!(
+                        v <= 1e-12 * m * m && vs <= 1e-12 * m * m,
+                        "pixel {i}, channel {c}: constant on the CPU, variance {v:e} / {vs:e} on the GPU"
+                    );
+                } else {
+                    let rel = (v - vs).abs() / v.max(vs).max(1e-12);
+                    worst = worst.max(rel);
+                }
+            }
+        }
+        println!("moments: {constant} constant pixel channels have no variance; the others' variances agree to {worst:.2e} relative in one dispatch or 64");
+        assert!(constant > 100, "only {constant} constant pixel channels");
+        assert!(worst < 1e-3, "variances differ by {worst:e} relative");
     });
 }
 

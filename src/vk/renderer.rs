@@ -6,8 +6,9 @@
 //! texels, the lights with their CDF and pmf, and the light clusters.
 //! [`VulkanRenderer::render`] then dispatches a few samples per pixel at a time
 //! (each dispatch sized to take about [`DISPATCH_SECONDS`]), reads the
-//! dispatch's f32 per-pixel sums back and adds them into the f64
-//! [`Accumulator`], so the mean stays exact at any sample count.
+//! dispatch's f32 per-pixel moments (mean and squared deviations) back and
+//! adds them into the f64 [`Accumulator`] as sums, so the mean stays exact at
+//! any sample count and the variance does not cancel.
 //! [`VulkanRenderer::closest`] and [`VulkanRenderer::occluded`] trace batches
 //! of rays against the same uploaded scene with the same traversal
 //! (`shaders/raycast.comp`), for the stress checks that test it directly.
@@ -65,10 +66,28 @@ pub struct GpuRenderStats {
     pub dispatches: u32,
 }
 
-/// Per-pixel sums of one dispatch: `[sum.rgb, non-finite count, sum_sq.rgb, 0]`.
+/// Per-pixel moments of one dispatch, as `shaders/pathtrace.comp` writes
+/// them: `[mean.rgb, non-finite count, m2.rgb, 0]`, where the mean and `m2`
+/// (the sum of squared deviations from it) cover the finite samples only.
 pub struct Batch {
-    pub sums: Vec<[f32; 8]>,
+    pub moments: Vec<[f32; 8]>,
+    /// Samples per pixel in the dispatch, non-finite ones included.
+    pub sample_count: u32,
     pub rays: RayCounts,
+}
+
+impl Batch {
+    /// Pixel `i`'s finite samples as (sum, sum of squares) in f64, what the
+    /// [`Accumulator`] adds, and its count of non-finite samples.
+    pub fn pixel_sums(&self, i: usize) -> ([f64; 3], [f64; 3], u32) {
+        let m = &self.moments[i];
+        let nonfinite = m[3] as u32;
+        let n = self.sample_count.saturating_sub(nonfinite) as f64;
+        let mean = [m[0] as f64, m[1] as f64, m[2] as f64];
+        let sum = mean.map(|x| n * x);
+        let sum_sq = [0, 1, 2].map(|c| m[4 + c] as f64 + n * mean[c] * mean[c]);
+        (sum, sum_sq, nonfinite)
+    }
 }
 
 struct SceneBuffers {
@@ -766,7 +785,7 @@ impl VulkanRenderer {
             self.accum = Some((w, band, Buffer::readback(&self.ctx, bytes, "accum")?));
         }
         let accum = &self.accum.as_ref().expect("made above").2;
-        let mut sums: Vec<[f32; 8]> = Vec::with_capacity(w as usize * h as usize);
+        let mut moments: Vec<[f32; 8]> = Vec::with_capacity(w as usize * h as usize);
         let mut rays = RayCounts::default();
         let mut row = 0;
         while row < h {
@@ -789,7 +808,7 @@ impl VulkanRenderer {
             self.times.dispatch += t.elapsed().as_secs_f64();
             let t = Instant::now();
             let n = (w * rows) as usize * 32;
-            sums.extend_from_slice(bytemuck::cast_slice::<u8, [f32; 8]>(&accum.mapped()?[..n]));
+            moments.extend_from_slice(bytemuck::cast_slice::<u8, [f32; 8]>(&accum.mapped()?[..n]));
             let c: Vec<u32> = bytemuck::pod_collect_to_vec(&self.ray_counts.mapped()?[..16]);
             rays.add(&RayCounts {
                 camera: c[0] as u64,
@@ -801,7 +820,11 @@ impl VulkanRenderer {
             self.times.readback += t.elapsed().as_secs_f64();
             row += rows;
         }
-        Ok(Batch { sums, rays })
+        Ok(Batch {
+            moments,
+            sample_count,
+            rays,
+        })
     }
 
     /// The conformance kernel's output: per pixel [`CONFORMANCE_STRIDE`] floats.
@@ -931,13 +954,10 @@ impl VulkanRenderer {
             let s1 = s0.saturating_add(batch_spp).min(target_spp);
             let t = Instant::now();
             let b = self.batch(&params, kp.spec, s0, s1 - s0)?;
-            for (i, s) in b.sums.iter().enumerate() {
-                acc.add(
-                    i,
-                    [s[0] as f64, s[1] as f64, s[2] as f64],
-                    [s[4] as f64, s[5] as f64, s[6] as f64],
-                );
-                stats.nonfinite_samples += s[3] as u64;
+            for i in 0..b.moments.len() {
+                let (sum, sum_sq, nonfinite) = b.pixel_sums(i);
+                acc.add(i, sum, sum_sq);
+                stats.nonfinite_samples += nonfinite as u64;
             }
             acc.spp = s1;
             stats.rays.add(&b.rays);

@@ -51,6 +51,12 @@ pub fn chi2_test(observed: &[u64], expected_prob: &[f64]) -> (f64, usize, f64) {
     (stat, df, chi2_p(stat, df))
 }
 
+/// The relative difference allowed between the means of two renders of a
+/// pixel whose every sample is the same value: the renderers compute each
+/// sample in f32 (the CPU and GPU kernels differ by an ulp or two through
+/// FMA contraction and GLSL's built-ins), and a bias would be far larger.
+pub const DETERMINISTIC_PIXEL_TOLERANCE: f64 = 1e-5;
+
 /// Per-pixel, per-channel z-tests of a render against a reference of the same
 /// estimator with many more samples. Under the null hypothesis both have the same
 /// per-sample variance, so it is estimated from both samples pooled: a low-spp
@@ -61,7 +67,10 @@ pub fn chi2_test(observed: &[u64], expected_prob: &[f64]) -> (f64, usize, f64) {
 /// still grows when the low-spp render did draw a rare bright path.
 /// Returns the smallest two-sided p-value, the Šidák-corrected threshold for
 /// family-wise significance `alpha` over every test made, and the worst pixel.
-/// Pixels with zero reference variance must match exactly.
+/// Pixels whose samples are all equal (a lit wall seen directly, the black
+/// background) are not tested for noise but for equal means, to
+/// [`DETERMINISTIC_PIXEL_TOLERANCE`]: their variance is rounding, and a z-score
+/// over it would call an f32 ulp a bias.
 pub fn pixel_z_min_p(test: &Accumulator, reference: &Accumulator, alpha: f64) -> (f64, f64, usize) {
     let (nt, nr) = (test.spp as f64, reference.spp as f64);
     let normal = Normal::new(0.0, 1.0).unwrap();
@@ -73,8 +82,11 @@ pub fn pixel_z_min_p(test: &Accumulator, reference: &Accumulator, alpha: f64) ->
             let var = ((nt - 1.0) * test.sample_variance(i, c)
                 + (nr - 1.0) * reference.sample_variance(i, c))
                 / (nt + nr - 2.0);
-            if var == 0.0 {
-                if (mt - mr).abs() > 1e-6 * mr.abs().max(1e-30) {
+            let scale = mt.abs().max(mr.abs());
+            // Below 1e-6 relative, the spread is summation rounding (the f64
+            // sum of squares cancels to ~1e-8 relative at a few thousand spp).
+            if var.sqrt() <= 1e-6 * scale {
+                if (mt - mr).abs() > DETERMINISTIC_PIXEL_TOLERANCE * scale {
                     return (0.0, alpha, i);
                 }
                 continue;
