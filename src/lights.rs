@@ -120,7 +120,10 @@ impl<'a> TexelMeans<'a> {
     }
 
     fn texel_lum(&self, x: i64, y: i64) -> f64 {
-        let t = self.texture.texels[y as usize * self.texture.width as usize + x as usize];
+        let t = self
+            .texture
+            .texels
+            .get(y as usize * self.texture.width as usize + x as usize);
         luminance(Vec3::new(t[0], t[1], t[2])) as f64
     }
 
@@ -494,7 +497,7 @@ mod tests {
         Texture {
             width: n,
             height: n,
-            texels,
+            texels: texels.into(),
             wrap_s: wrap,
             wrap_t: wrap,
             nearest: false,
@@ -533,10 +536,11 @@ mod tests {
                     // bright texel at a time.
                     for i in 0..n {
                         let mut probe = t.clone();
-                        probe.texels.iter_mut().for_each(|x| *x = [0.0; 4]);
+                        let mut texels = vec![[0.0; 4]; (n * n) as usize];
                         for y in 0..n {
-                            probe.texels[(y * n + i) as usize] = [1.0; 4];
+                            texels[(y * n + i) as usize] = [1.0; 4];
                         }
+                        probe.texels = texels.into();
                         if probe.sample(Vec2::new(c, 0.5)).x > 0.0 {
                             assert!(
                                 covered(i),

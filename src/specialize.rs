@@ -473,7 +473,7 @@ impl SpecializationReport {
 fn emitters_in_view(ps: &PreparedScene, p: &KernelParams) -> bool {
     let cam = &ps.scene.camera;
     let forward = -cam.world_from_camera.z_axis;
-    let tan_half = (0.5 * cam.yfov).tan();
+    let tan_half = cam.tan_half_yfov;
     let aspect = p.width as f32 / p.height as f32;
     // The frustum's corner ray makes the widest angle with the forward axis.
     let cone = (tan_half * (1.0 + aspect * aspect).sqrt()).atan() + 1e-3;

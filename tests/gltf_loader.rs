@@ -515,7 +515,14 @@ fn textures_decode_to_linear() {
         assert!(s.features.textured, "{rel}");
         for t in &s.textures {
             assert_eq!(t.texels.len(), (t.width * t.height) as usize, "{rel}");
-            assert!(t.texels.iter().flatten().all(|v| (0.0..=1.0).contains(v)));
+            assert!(t
+                .texels
+                .to_linear()
+                .iter()
+                .flatten()
+                .all(|v| (0.0..=1.0).contains(v)));
+            // 8-bit PNGs keep their bytes, a quarter of the memory.
+            assert!(matches!(t.texels, hemi::scene::Texels::Srgb8(_)), "{rel}");
         }
     }
     let a = load_sample("BoxTextured/glTF/BoxTextured.gltf");
@@ -523,7 +530,11 @@ fn textures_decode_to_linear() {
     assert_eq!(a.textures[0].texels, b.textures[0].texels);
     // The Cesium logo texture has mid-tones; sRGB decoding must darken them.
     let t = &a.textures[0];
-    assert!(t.texels.iter().any(|p| p[0] > 0.0 && p[0] < 0.5));
+    assert!(t
+        .texels
+        .to_linear()
+        .iter()
+        .any(|p| p[0] > 0.0 && p[0] < 0.5));
 }
 
 #[test]
@@ -786,7 +797,7 @@ fn png_texture_decodes_srgb_once() {
         (tex.wrap_s, tex.wrap_t),
         (WrapMode::ClampToEdge, WrapMode::Repeat)
     );
-    let p = tex.texels[0];
+    let p = tex.texels.get(0);
     assert_eq!(p[0], 1.0);
     assert!(
         (p[1] - 0.2158605).abs() < 1e-4,
@@ -794,7 +805,7 @@ fn png_texture_decodes_srgb_once() {
         p[1]
     );
     assert!((p[3] - 128.0 / 255.0).abs() < 1e-6, "alpha stays linear");
-    assert_eq!(tex.texels[1], [0.0, 0.0, 1.0, 1.0]);
+    assert_eq!(tex.texels.get(1), [0.0, 0.0, 1.0, 1.0]);
     let m = &s.materials[0];
     assert_eq!(m.base_color_texture.unwrap().texture, 0);
     assert_eq!(m.emissive_texture.unwrap().texture, 0);

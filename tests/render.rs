@@ -237,7 +237,7 @@ fn textured_emitter_scene() -> hemi::scene::Scene {
     s.textures.push(Texture {
         width: 16,
         height: 16,
-        texels,
+        texels: texels.into(),
         wrap_s: WrapMode::ClampToEdge,
         wrap_t: WrapMode::ClampToEdge,
         nearest: true,

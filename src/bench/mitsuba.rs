@@ -142,6 +142,7 @@ fn write_ply(
 fn write_texture(path: &Path, t: &Texture, factor: [f32; 3], clamp: bool) -> anyhow::Result<()> {
     let px: Vec<[f32; 3]> = t
         .texels
+        .to_linear()
         .iter()
         .map(|x| {
             let v = [x[0] * factor[0], x[1] * factor[1], x[2] * factor[2]];

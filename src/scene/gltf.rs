@@ -18,7 +18,7 @@
 //! file is checked here, lazily, only where the scene actually uses it, and every
 //! failure is a short [`SceneError`] naming the object at fault.
 
-use super::texture::srgb_to_linear;
+use super::texture::{srgb_to_linear, Texels};
 use super::{Camera, LoadOptions, Material, Scene, SceneError, Texture, TextureRef, WrapMode};
 use base64::engine::general_purpose::{GeneralPurpose, GeneralPurposeConfig};
 use base64::engine::DecodePaddingMode;
@@ -182,11 +182,11 @@ struct RawAccessor {
     normalized: bool,
 }
 
-/// A decoded image in linear RGBA, shared by the textures that use it.
+/// A decoded image, shared by the textures that use it.
 struct LinearImage {
     width: u32,
     height: u32,
-    texels: Vec<[f32; 4]>,
+    texels: Texels,
     label: String,
 }
 
@@ -1094,31 +1094,23 @@ impl<'a> Loader<'a> {
             return Err(gltf_err(format!("{what} is empty")));
         }
         use image::ColorType;
-        let texels: Vec<[f32; 4]> = if matches!(
+        // 8-bit images keep their bytes (decoded per fetch, Texels::Srgb8).
+        let texels = if matches!(
             decoded.color(),
             ColorType::L8 | ColorType::La8 | ColorType::Rgb8 | ColorType::Rgba8
         ) {
-            let lut: Vec<f32> = (0..=255u8)
-                .map(|v| srgb_to_linear(f32::from(v) / 255.0))
-                .collect();
-            let lin = |v: u8| lut.get(usize::from(v)).copied().unwrap_or(0.0);
-            decoded
-                .to_rgba8()
-                .pixels()
-                .map(|p| {
-                    let [r, g, b, a] = p.0;
-                    [lin(r), lin(g), lin(b), f32::from(a) / 255.0]
-                })
-                .collect()
+            Texels::Srgb8(decoded.to_rgba8().pixels().map(|p| p.0).collect())
         } else {
-            decoded
-                .to_rgba32f()
-                .pixels()
-                .map(|p| {
-                    let [r, g, b, a] = p.0;
-                    [srgb_to_linear(r), srgb_to_linear(g), srgb_to_linear(b), a]
-                })
-                .collect()
+            Texels::Linear(
+                decoded
+                    .to_rgba32f()
+                    .pixels()
+                    .map(|p| {
+                        let [r, g, b, a] = p.0;
+                        [srgb_to_linear(r), srgb_to_linear(g), srgb_to_linear(b), a]
+                    })
+                    .collect(),
+            )
         };
         let image = Rc::new(LinearImage {
             width,
@@ -1362,12 +1354,12 @@ fn make_camera(ci: usize, cam: &json::camera::Camera, world: Mat4) -> Result<Cam
             "camera {ci}: its node transform is degenerate"
         )));
     }
-    Ok(Camera {
+    Ok(Camera::new(
         origin,
-        world_from_camera: Mat3::from_cols(up.cross(back), up, back),
+        Mat3::from_cols(up.cross(back), up, back),
         yfov,
         name,
-    })
+    ))
 }
 
 fn node_matrix(node: &json::scene::Node) -> Mat4 {

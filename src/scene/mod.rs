@@ -16,7 +16,7 @@ pub mod texture;
 use std::path::Path;
 
 pub use camera::Camera;
-pub use texture::{Texture, TextureRef, WrapMode};
+pub use texture::{Texels, Texture, TextureRef, WrapMode};
 
 /// A Lambertian material with optional emission, as hemi renders every glTF material.
 #[derive(Clone, Debug, PartialEq)]

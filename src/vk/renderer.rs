@@ -266,7 +266,7 @@ fn textures(scene: &Scene) -> Result<(Vec<GpuTexture>, Vec<[f32; 4]>), VkError> 
                 | (wrap_bits(t.wrap_t) << 2)
                 | ((t.nearest as u32) * TEX_NEAREST),
         });
-        texels.extend_from_slice(&t.texels);
+        texels.extend(t.texels.to_linear());
     }
     Ok((descs, texels))
 }
@@ -658,7 +658,7 @@ impl VulkanRenderer {
         GpuParams {
             cam_origin: cam.origin.to_array(),
             // The CPU's own expressions, so both sides start from the same floats.
-            tan_half: (0.5 * cam.yfov).tan(),
+            tan_half: cam.tan_half_yfov,
             cam_right: cam.world_from_camera.x_axis.to_array(),
             aspect: p.width as f32 / p.height as f32,
             cam_up: cam.world_from_camera.y_axis.to_array(),
