@@ -117,7 +117,8 @@ fn rays(bvh: &Bvh, b: Aabb, n: usize, seed: u32) -> Vec<Ray> {
             }
             if i % 7 == 0 {
                 // Rays towards a triangle vertex / edge midpoint, hitting exactly edges.
-                let t = &bvh.tris[(r.next_f32() * bvh.tris.len() as f32) as usize % bvh.tris.len()];
+                let t = &bvh.tris()
+                    [(r.next_f32() * bvh.tris().len() as f32) as usize % bvh.tris().len()];
                 let target = if i % 2 == 0 {
                     t[0]
                 } else {
@@ -211,7 +212,7 @@ fn check_against_brute(tris: &[Tri], n_rays: usize, seed: u32) -> usize {
 /// containing its subtree's triangles, unused lanes empty (`+∞` boxes).
 fn check_wide(bvh: &Bvh) {
     let w = &bvh.wide;
-    let n = bvh.tris.len();
+    let n = bvh.tris().len();
     if n == 0 {
         assert!(w.nodes.is_empty() && w.tris.is_empty());
         return;
@@ -263,7 +264,7 @@ fn check_wide(bvh: &Bvh) {
                 for l in (0..4).filter(|l| g.lanes >> l & 1 != 0) {
                     let k = g.first as usize + l;
                     covered[k] += 1;
-                    let t = bvh.tris[k];
+                    let t = bvh.tris()[k];
                     for (v, corner) in t.iter().enumerate() {
                         assert_eq!(
                             Vec3::new(g.p[v][0][l], g.p[v][1][l], g.p[v][2][l]),
@@ -294,7 +295,7 @@ fn contains(outer: &Aabb, inner: &Aabb) -> bool {
 fn check_structure(bvh: &Bvh, tris: &[Tri]) {
     let n = tris.len();
     assert_eq!(bvh.tri_order.len(), n);
-    assert_eq!(bvh.tris.len(), n);
+    assert_eq!(bvh.tris().len(), n);
     let mut seen = vec![false; n];
     for &i in &bvh.tri_order {
         assert!(!seen[i as usize], "triangle {i} twice in tri_order");
@@ -302,7 +303,7 @@ fn check_structure(bvh: &Bvh, tris: &[Tri]) {
     }
     assert!(seen.iter().all(|&s| s), "triangle missing from tri_order");
     for (k, &i) in bvh.tri_order.iter().enumerate() {
-        assert_eq!(bvh.tris[k], tris[i as usize]);
+        assert_eq!(bvh.tris()[k], tris[i as usize]);
     }
     if n == 0 {
         assert!(bvh.nodes.is_empty());
@@ -324,7 +325,7 @@ fn check_structure(bvh: &Bvh, tris: &[Tri]) {
             assert!(f + c <= n, "leaf {i} out of range");
             for (k, cov) in covered.iter_mut().enumerate().skip(f).take(c) {
                 *cov += 1;
-                let tb = bounds(&[bvh.tris[k]]);
+                let tb = bounds(&[bvh.tris()[k]]);
                 assert!(
                     contains(&b, &tb),
                     "leaf {i} does not contain triangle slot {k}"

@@ -59,10 +59,11 @@ pub struct Bvh {
     pub nodes: Vec<Node>,
     /// Leaf ranges index this; it maps to original triangle indices.
     pub tri_order: Vec<u32>,
-    /// `tris[i]` is the input triangle `tri_order[i]`, so a leaf's triangles
-    /// are contiguous in memory.
-    pub tris: Vec<[Vec3; 3]>,
-    /// The CPU's 4-wide copy of `nodes` and `tris` ([`wide::collapse`]).
+    /// [`Bvh::tris`], made on first use: only the binary walk (the GPU's
+    /// twin, and the GPU upload) reads it; the CPU's wide walk has the same
+    /// corners in its groups, so a render on the CPU never makes it.
+    tris: std::sync::OnceLock<Vec<[Vec3; 3]>>,
+    /// The CPU's 4-wide copy of `nodes` and the triangles ([`wide::collapse`]).
     pub wide: Wide,
 }
 
@@ -87,15 +88,30 @@ impl Bvh {
     /// Builds with explicit tunables (for experiments and benchmarks).
     pub fn build_with(tris: &[[Vec3; 3]], params: &BuildParams) -> Bvh {
         let built = build::build(tris, params);
-        // The corners in leaf order.
-        let tris = par_map(&built.tri_order, |&i| tris[i as usize]);
-        let wide = wide::collapse(&built.nodes, &tris);
+        let wide = wide::collapse(&built.nodes, tris, &built.tri_order);
         Bvh {
             wide,
             nodes: built.nodes,
             tri_order: built.tri_order,
-            tris,
+            tris: std::sync::OnceLock::new(),
         }
+    }
+
+    /// The triangles' corners in leaf order: `tris()[i]` is the input
+    /// triangle `tri_order[i]`, so a binary leaf's triangles are contiguous.
+    /// Copied out of the wide tree's groups, which hold every leaf position
+    /// once, the first time it is asked for.
+    pub fn tris(&self) -> &[[Vec3; 3]] {
+        self.tris.get_or_init(|| {
+            let mut out = vec![[Vec3::ZERO; 3]; self.tri_order.len()];
+            for g in &self.wide.tris {
+                for lane in (0..4).filter(|l| g.lanes >> l & 1 != 0) {
+                    out[g.first as usize + lane] = [0, 1, 2]
+                        .map(|v| Vec3::new(g.p[v][0][lane], g.p[v][1][lane], g.p[v][2][lane]));
+                }
+            }
+            out
+        })
     }
 
     /// SAH cost with [`C_TRAV`] and [`C_ISECT`]:

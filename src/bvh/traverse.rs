@@ -103,7 +103,7 @@ impl Closest {
     /// Tests the binary leaf `tris[first..first + count]` against the closest `t` so far.
     #[inline(always)]
     fn leaf(&mut self, bvh: &Bvh, pre: &RayPrecomp, first: usize, count: usize) -> LeafFlow {
-        for (i, v) in bvh.tris[first..first + count].iter().enumerate() {
+        for (i, v) in bvh.tris()[first..first + count].iter().enumerate() {
             if let Some(h) = intersect_triangle(pre, v[0], v[1], v[2], self.t) {
                 self.t = h.t;
                 self.best = Some((first + i, h.b1, h.b2));
@@ -165,7 +165,7 @@ impl AnyHit {
     /// Tests the binary leaf `tris[first..first + count]`.
     #[inline(always)]
     fn leaf(&mut self, bvh: &Bvh, pre: &RayPrecomp, first: usize, count: usize) -> LeafFlow {
-        self.found = bvh.tris[first..first + count]
+        self.found = bvh.tris()[first..first + count]
             .iter()
             .position(|v| intersect_triangle(pre, v[0], v[1], v[2], self.t_max).is_some())
             .map(|i| first + i);

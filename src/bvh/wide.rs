@@ -78,14 +78,15 @@ impl Node4 {
     };
 }
 
-/// The wide tree of the binary `nodes` (root at 0) over `tris` (the corners
-/// in leaf order, `Bvh::tris`); empty for an empty tree. A root leaf becomes a
-/// wide root with one leaf lane.
+/// The wide tree of the binary `nodes` (root at 0) over the triangles
+/// `tris` as given to the builder, which `tri_order` puts in leaf order;
+/// empty for an empty tree. A root leaf becomes a wide root with one leaf
+/// lane.
 ///
 /// Two passes: a sequential walk decides the shape (which binary node each
 /// lane takes, where each wide node and group goes), then the nodes and
 /// groups, most of the bytes, are written in parallel.
-pub fn collapse(nodes: &[Node], tris: &[[Vec3; 3]]) -> Wide {
+pub fn collapse(nodes: &[Node], tris: &[[Vec3; 3]], tri_order: &[u32]) -> Wide {
     if nodes.is_empty() {
         return Wide::default();
     }
@@ -133,11 +134,11 @@ pub fn collapse(nodes: &[Node], tris: &[[Vec3; 3]]) -> Wide {
     };
     let group = |&(first, n): &(u32, u32)| {
         let mut p = [[Vec4::ZERO; 3]; 3];
-        for (lane, tri) in tris[first as usize..(first + n) as usize]
+        for (lane, &id) in tri_order[first as usize..(first + n) as usize]
             .iter()
             .enumerate()
         {
-            for (v, corner) in tri.iter().enumerate() {
+            for (v, corner) in tris[id as usize].iter().enumerate() {
                 for a in 0..3 {
                     p[v][a][lane] = corner[a];
                 }

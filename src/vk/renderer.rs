@@ -331,7 +331,7 @@ fn light_data(list: &LightList) -> LightData {
 }
 
 fn bvh_tris(bvh: &Bvh) -> Vec<[f32; 9]> {
-    bvh.tris
+    bvh.tris()
         .iter()
         .map(|[a, b, c]| [a.x, a.y, a.z, b.x, b.y, b.z, c.x, c.y, c.z])
         .collect()
