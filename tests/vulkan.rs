@@ -676,13 +676,16 @@ fn images_taller_than_one_buffer_render_in_bands_with_the_same_result() {
     });
 }
 
-/// The GPU's per-pixel variance does not depend on how the samples were split
-/// into dispatches, and a pixel whose samples are all equal reports none: the
-/// kernel keeps Welford moments, where f32 sums of x and x² had cancelled to a
-/// variance of rounding noise that changed with the dispatch size (and made a
-/// z-test against the CPU call a lit pixel biased).
+/// The GPU's moments do not depend on how a render's samples are split into
+/// dispatches: each dispatch continues the previous one's per-pixel state in
+/// sample order, so one dispatch of 64 samples, 64 of one, and an uneven
+/// split give the same bits, and so does a whole render at two different
+/// dispatch-size limits. A pixel whose samples are all equal reports no
+/// variance (the kernel keeps Welford moments; f32 sums of x and x² had
+/// cancelled to a variance of rounding noise that changed with the dispatch
+/// size and made a z-test against the CPU call a lit pixel biased).
 #[test]
-fn gpu_variance_is_the_same_in_one_dispatch_or_many() {
+fn gpu_moments_are_the_same_bits_however_the_samples_are_dispatched() {
     with_device("moments", |ctx| {
         let ps = load("EmissiveStrengthTest/glTF-Binary/EmissiveStrengthTest.glb");
         let s = RenderSettings {
@@ -692,48 +695,64 @@ fn gpu_variance_is_the_same_in_one_dispatch_or_many() {
         let kp = kernel_params(&ps, &s);
         let mut r = VulkanRenderer::new(ctx, &ps, false).expect("upload");
         let params = r.gpu_params(&ps, &kp);
-        let accumulate = |acc: &mut Accumulator, b: &hemi::vk::renderer::Batch| {
-            for i in 0..b.moments.len() {
-                let (sum, sum_sq, nonfinite) = b.pixel_sums(i);
-                assert_eq!(nonfinite, 0);
-                acc.add(i, sum, sum_sq);
+        let whole = r
+            .batch(&params, kp.spec, 0, s.spp)
+            .expect("one dispatch")
+            .moments;
+        let chained = |r: &mut VulkanRenderer, sizes: &[u32]| {
+            let (mut state, mut base) = (None::<Vec<[f32; 8]>>, 0);
+            for &n in sizes {
+                let b = r
+                    .batch_from(&params, kp.spec, base, n, state.as_deref())
+                    .expect("a dispatch");
+                state = Some(b.moments);
+                base += n;
             }
-            acc.spp += b.sample_count;
+            assert_eq!(base, s.spp);
+            state.expect("some dispatches")
         };
-        let mut whole = Accumulator::new(s.width, s.height);
-        let b = r.batch(&params, kp.spec, 0, s.spp).expect("one dispatch");
-        accumulate(&mut whole, &b);
-        let mut split = Accumulator::new(s.width, s.height);
-        for sample in 0..s.spp {
-            let b = r.batch(&params, kp.spec, sample, 1).expect("a dispatch");
-            accumulate(&mut split, &b);
-        }
+        let ones = chained(&mut r, &[1; 64]);
+        let uneven = chained(&mut r, &[1, 2, 5, 56]);
+        assert!(
+            whole == ones,
+            "64 dispatches of one sample differ from one of 64"
+        );
+        assert!(
+            whole == uneven,
+            "dispatches of 1, 2, 5, 56 samples differ from one of 64"
+        );
+        // Whole renders: dispatches of at most 1 and at most 256 samples.
+        let render_with = |max_batch: u32| {
+            let mut r = VulkanRenderer::new(ctx, &ps, false).expect("upload");
+            r.max_batch = max_batch;
+            let mut acc = Accumulator::new(s.width, s.height);
+            let (stats, _) = r
+                .render(&ps, &kp, &mut acc, &s, &mut NoProgress)
+                .expect("render");
+            (acc, stats.dispatches)
+        };
+        let ((a, da), (b, db)) = (render_with(1), render_with(256));
+        assert_eq!(da, 64);
+        assert!(db < da, "{db} dispatches at most 256 samples each");
+        assert!(a == b, "renders in {da} and {db} dispatches differ");
         // The CPU, in f64, says which pixels are constant.
         let cpu = common::render_acc(&ps, &s);
-        let (mut constant, mut worst) = (0, 0f64);
-        for i in 0..whole.sum.len() {
+        let mut constant = 0;
+        for i in 0..a.sum.len() {
             for c in 0..3 {
-                let (m, v) = (whole.sum[i][c] / 64.0, whole.sample_variance(i, c));
-                let (ms, vs) = (split.sum[i][c] / 64.0, split.sample_variance(i, c));
-                assert!(
-                    (m - ms).abs() <= 1e-5 * m.abs().max(1e-6),
-                    "pixel {i}: means {m} and {ms}"
-                );
+                let m = a.sum[i][c] / 64.0;
                 if cpu.sample_variance(i, c) <= 1e-12 * m * m {
                     constant += 1;
+                    let v = a.sample_variance(i, c);
                     assert!(
-                        v <= 1e-12 * m * m && vs <= 1e-12 * m * m,
-                        "pixel {i}, channel {c}: constant on the CPU, variance {v:e} / {vs:e} on the GPU"
+                        v <= 1e-12 * m * m,
+                        "pixel {i}, channel {c}: constant on the CPU, variance {v:e} on the GPU"
                     );
-                } else {
-                    let rel = (v - vs).abs() / v.max(vs).max(1e-12);
-                    worst = worst.max(rel);
                 }
             }
         }
-        println!("moments: {constant} constant pixel channels have no variance; the others' variances agree to {worst:.2e} relative in one dispatch or 64");
+        println!("moments: the same bits in 1, 4 and 64 dispatches and in renders of {da} and {db}; {constant} constant pixel channels have no variance");
         assert!(constant > 100, "only {constant} constant pixel channels");
-        assert!(worst < 1e-3, "variances differ by {worst:e} relative");
     });
 }
 

@@ -5,10 +5,12 @@
 //! leaf-ordered triangles as the CPU builder flattened them, materials, linear
 //! texels, the lights with their CDF and pmf, and the light clusters.
 //! [`VulkanRenderer::render`] then dispatches a few samples per pixel at a time
-//! (each dispatch sized to take about [`DISPATCH_SECONDS`]), reads the
-//! dispatch's f32 per-pixel moments (mean and squared deviations) back and
-//! adds them into the f64 [`Accumulator`] as sums, so the mean stays exact at
-//! any sample count and the variance does not cancel.
+//! (each dispatch sized to take about [`DISPATCH_SECONDS`]). Each pixel's
+//! invocation keeps the running f32 mean and sum of squared deviations of
+//! the render's samples (Welford), carried from dispatch to dispatch in
+//! sample order, so the image does not depend on the dispatch sizes (the
+//! same seed gives the same bytes) and the variance does not cancel; the
+//! host turns them into the f64 sums of the [`Accumulator`].
 //! [`VulkanRenderer::closest`] and [`VulkanRenderer::occluded`] trace batches
 //! of rays against the same uploaded scene with the same traversal
 //! (`shaders/raycast.comp`), for the stress checks that test it directly.
@@ -40,8 +42,7 @@ use std::time::Instant;
 /// Target length of one dispatch: short enough that a desktop GPU never
 /// stalls its display for long, long enough to amortise the readback.
 pub const DISPATCH_SECONDS: f64 = 0.05;
-/// Most samples per pixel in one dispatch (f32 sums of this many samples are
-/// exact to about 1e-5 relative, before they join the f64 accumulator).
+/// Most samples per pixel in one dispatch.
 pub const MAX_BATCH: u32 = 256;
 
 /// Where the time of setting up and running went, in seconds.
@@ -66,28 +67,31 @@ pub struct GpuRenderStats {
     pub dispatches: u32,
 }
 
-/// Per-pixel moments of one dispatch, as `shaders/pathtrace.comp` writes
-/// them: `[mean.rgb, non-finite count, m2.rgb, 0]`, where the mean and `m2`
-/// (the sum of squared deviations from it) cover the finite samples only.
+/// Per-pixel moments, as `shaders/pathtrace.comp` keeps them: `[mean.rgb,
+/// non-finite count, m2.rgb, finite count]`, where the mean and `m2` (the sum
+/// of squared deviations from it) cover the finite samples only. The counts
+/// are f32, exact to 2²⁴ samples.
 pub struct Batch {
     pub moments: Vec<[f32; 8]>,
-    /// Samples per pixel in the dispatch, non-finite ones included.
-    pub sample_count: u32,
+    /// Rays of this batch's samples only.
     pub rays: RayCounts,
 }
 
 impl Batch {
     /// Pixel `i`'s finite samples as (sum, sum of squares) in f64, what the
-    /// [`Accumulator`] adds, and its count of non-finite samples.
+    /// [`Accumulator`] holds, and its count of non-finite samples.
     pub fn pixel_sums(&self, i: usize) -> ([f64; 3], [f64; 3], u32) {
-        let m = &self.moments[i];
-        let nonfinite = m[3] as u32;
-        let n = self.sample_count.saturating_sub(nonfinite) as f64;
-        let mean = [m[0] as f64, m[1] as f64, m[2] as f64];
-        let sum = mean.map(|x| n * x);
-        let sum_sq = [0, 1, 2].map(|c| m[4 + c] as f64 + n * mean[c] * mean[c]);
-        (sum, sum_sq, nonfinite)
+        moment_sums(&self.moments[i])
     }
+}
+
+/// [`Batch::pixel_sums`] of one pixel's moments.
+fn moment_sums(m: &[f32; 8]) -> ([f64; 3], [f64; 3], u32) {
+    let (nonfinite, n) = (m[3] as u32, m[7] as f64);
+    let mean = [m[0] as f64, m[1] as f64, m[2] as f64];
+    let sum = mean.map(|x| n * x);
+    let sum_sq = [0, 1, 2].map(|c| m[4 + c] as f64 + n * mean[c] * mean[c]);
+    (sum, sum_sq, nonfinite)
 }
 
 struct SceneBuffers {
@@ -768,7 +772,7 @@ impl VulkanRenderer {
     }
 
     /// One dispatch (per band of rows) of samples `sample_base .. sample_base +
-    /// sample_count` for every pixel.
+    /// sample_count` for every pixel: their moments alone.
     pub fn batch(
         &mut self,
         params: &GpuParams,
@@ -776,20 +780,72 @@ impl VulkanRenderer {
         sample_base: u32,
         sample_count: u32,
     ) -> Result<Batch, VkError> {
+        self.batch_from(params, spec, sample_base, sample_count, None)
+    }
+
+    /// [`VulkanRenderer::batch`] continuing from `state`, the moments of the
+    /// samples before `sample_base` as an earlier batch returned them: each
+    /// pixel's invocation loads them and goes on in sample order, so the
+    /// moments after any sequence of batches are the same bits as after one
+    /// batch of all their samples, whatever the dispatch sizes were.
+    pub fn batch_from(
+        &mut self,
+        params: &GpuParams,
+        spec: Specialization,
+        sample_base: u32,
+        sample_count: u32,
+        state: Option<&[[f32; 8]]>,
+    ) -> Result<Batch, VkError> {
         self.specialize(spec)?;
         let (w, h) = (params.width, params.height);
+        let pixels = w as usize * h as usize;
+        if state.is_some_and(|s| s.len() != pixels) {
+            return Err(VkError::Other(format!(
+                "batch state of {} pixels for a {w}×{h} image",
+                state.map_or(0, <[_]>::len)
+            )));
+        }
         let band = self.band_rows(w, h);
         if !matches!(&self.accum, Some((aw, ab, _)) if (*aw, *ab) == (w, band)) {
             self.accum = None;
             let bytes = w as u64 * band as u64 * 32;
             self.accum = Some((w, band, Buffer::readback(&self.ctx, bytes, "accum")?));
         }
-        let accum = &self.accum.as_ref().expect("made above").2;
+        // Out of `self` while the bands run, so it can be written between dispatches.
+        let (aw, ab, mut accum) = self.accum.take().expect("made above");
+        let result = self.bands(params, sample_base, sample_count, state, band, &mut accum);
+        self.accum = Some((aw, ab, accum));
+        let (moments, rays) = result?;
+        Ok(Batch { moments, rays })
+    }
+
+    /// The dispatches of [`VulkanRenderer::batch_from`], one per band of
+    /// `band` rows, through the host-visible `accum` buffer.
+    fn bands(
+        &mut self,
+        params: &GpuParams,
+        sample_base: u32,
+        sample_count: u32,
+        state: Option<&[[f32; 8]]>,
+        band: u32,
+        accum: &mut Buffer,
+    ) -> Result<(Vec<[f32; 8]>, RayCounts), VkError> {
+        let (w, h) = (params.width, params.height);
         let mut moments: Vec<[f32; 8]> = Vec::with_capacity(w as usize * h as usize);
         let mut rays = RayCounts::default();
         let mut row = 0;
         while row < h {
             let rows = band.min(h - row);
+            let range = (row * w) as usize..((row + rows) * w) as usize;
+            let start: Vec<[f32; 8]> = match state {
+                Some(s) => s[range].to_vec(),
+                None => vec![[0.0; 8]; range.len()],
+            };
+            if !accum.write(bytemuck::cast_slice(&start)) {
+                return Err(VkError::Other(
+                    "the accumulation buffer is not host-visible".into(),
+                ));
+            }
             let p = GpuParams {
                 sample_base,
                 sample_count,
@@ -804,7 +860,7 @@ impl VulkanRenderer {
                 .expect("specialised before a batch")
                 .1;
             let groups = [w.div_ceil(WORKGROUP_X), rows.div_ceil(WORKGROUP_Y), 1];
-            self.run(pipeline, &p, &[(binding::ACCUM, accum)], groups)?;
+            self.run(pipeline, &p, &[(binding::ACCUM, &*accum)], groups)?;
             self.times.dispatch += t.elapsed().as_secs_f64();
             let t = Instant::now();
             let n = (w * rows) as usize * 32;
@@ -820,11 +876,7 @@ impl VulkanRenderer {
             self.times.readback += t.elapsed().as_secs_f64();
             row += rows;
         }
-        Ok(Batch {
-            moments,
-            sample_count,
-            rays,
-        })
+        Ok((moments, rays))
     }
 
     /// The conformance kernel's output: per pixel [`CONFORMANCE_STRIDE`] floats.
@@ -938,6 +990,11 @@ impl VulkanRenderer {
         let params = self.gpu_params(ps, kp);
         let mut stats = GpuRenderStats::default();
         let mut batch_spp = 1u32;
+        // The moments of this render's samples so far, carried from batch to
+        // batch (so the image does not depend on the dispatch sizes, which
+        // follow the clock), and what `acc` held before them.
+        let before = acc.clone();
+        let mut state: Option<Vec<[f32; 8]>> = None;
         let reason = loop {
             if acc.spp >= target_spp {
                 break StopReason::SppReached;
@@ -953,12 +1010,16 @@ impl VulkanRenderer {
             let s0 = acc.spp;
             let s1 = s0.saturating_add(batch_spp).min(target_spp);
             let t = Instant::now();
-            let b = self.batch(&params, kp.spec, s0, s1 - s0)?;
-            for i in 0..b.moments.len() {
-                let (sum, sum_sq, nonfinite) = b.pixel_sums(i);
-                acc.add(i, sum, sum_sq);
-                stats.nonfinite_samples += nonfinite as u64;
+            let b = self.batch_from(&params, kp.spec, s0, s1 - s0, state.as_deref())?;
+            let mut nonfinite = 0;
+            for (i, m) in b.moments.iter().enumerate() {
+                let (sum, sum_sq, bad) = moment_sums(m);
+                acc.sum[i] = [0, 1, 2].map(|c| before.sum[i][c] + sum[c]);
+                acc.sum_sq[i] = [0, 1, 2].map(|c| before.sum_sq[i][c] + sum_sq[c]);
+                nonfinite += bad as u64;
             }
+            stats.nonfinite_samples = nonfinite;
+            state = Some(b.moments);
             acc.spp = s1;
             stats.rays.add(&b.rays);
             stats.dispatches += 1;
