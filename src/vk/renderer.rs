@@ -837,11 +837,15 @@ impl VulkanRenderer {
         while row < h {
             let rows = band.min(h - row);
             let range = (row * w) as usize..((row + rows) * w) as usize;
-            let start: Vec<[f32; 8]> = match state {
-                Some(s) => s[range].to_vec(),
-                None => vec![[0.0; 8]; range.len()],
+            let zeros;
+            let start: &[[f32; 8]] = match state {
+                Some(s) => &s[range],
+                None => {
+                    zeros = vec![[0.0; 8]; range.len()];
+                    &zeros
+                }
             };
-            if !accum.write(bytemuck::cast_slice(&start)) {
+            if !accum.write(bytemuck::cast_slice(start)) {
                 return Err(VkError::Other(
                     "the accumulation buffer is not host-visible".into(),
                 ));
@@ -993,7 +997,8 @@ impl VulkanRenderer {
         // The moments of this render's samples so far, carried from batch to
         // batch (so the image does not depend on the dispatch sizes, which
         // follow the clock), and what `acc` held before them.
-        let before = acc.clone();
+        // (No copy of an empty accumulator: it would be 48 bytes a pixel.)
+        let before = (acc.spp > 0).then(|| acc.clone());
         let mut state: Option<Vec<[f32; 8]>> = None;
         let reason = loop {
             if acc.spp >= target_spp {
@@ -1014,8 +1019,11 @@ impl VulkanRenderer {
             let mut nonfinite = 0;
             for (i, m) in b.moments.iter().enumerate() {
                 let (sum, sum_sq, bad) = moment_sums(m);
-                acc.sum[i] = [0, 1, 2].map(|c| before.sum[i][c] + sum[c]);
-                acc.sum_sq[i] = [0, 1, 2].map(|c| before.sum_sq[i][c] + sum_sq[c]);
+                let (b, b_sq) = before
+                    .as_ref()
+                    .map_or(([0.0; 3], [0.0; 3]), |a| (a.sum[i], a.sum_sq[i]));
+                acc.sum[i] = [0, 1, 2].map(|c| b[c] + sum[c]);
+                acc.sum_sq[i] = [0, 1, 2].map(|c| b_sq[c] + sum_sq[c]);
                 nonfinite += bad as u64;
             }
             stats.nonfinite_samples = nonfinite;
