@@ -14,8 +14,9 @@ pub struct Camera {
     pub world_from_camera: Mat3,
     /// Vertical field of view in radians.
     pub yfov: f32,
-    /// `tan(yfov / 2)`, computed once by [`Camera::new`]: as a `tan` per
-    /// camera ray it was 2–4 % of a render.
+    /// `tan(yfov / 2)`, computed once by [`Camera::new`] (a `tan` per camera
+    /// ray was about 1 % of a ToyCar render); a camera whose `yfov` changes
+    /// must be made anew.
     pub tan_half_yfov: f32,
     pub name: String,
 }

@@ -183,7 +183,7 @@ struct RawAccessor {
 }
 
 /// A decoded image, shared by the textures that use it.
-struct LinearImage {
+struct DecodedImage {
     width: u32,
     height: u32,
     texels: Texels,
@@ -199,7 +199,7 @@ struct Loader<'a> {
     material_map: Vec<Option<u32>>,
     default_material: Option<u32>,
     texture_map: Vec<Option<u32>>,
-    images: Vec<Option<Rc<LinearImage>>>,
+    images: Vec<Option<Rc<DecodedImage>>>,
     scene: Scene,
     /// (what, how many materials) in first-seen order, for one warning.
     approximations: Vec<(String, usize)>,
@@ -1029,7 +1029,7 @@ impl<'a> Loader<'a> {
 
     /// Decodes image `ii` once, sRGB to linear (base colour and emissive are the
     /// only textures hemi samples, and both are sRGB-encoded).
-    fn image(&mut self, ii: usize, ctx: &str) -> Result<Rc<LinearImage>, SceneError> {
+    fn image(&mut self, ii: usize, ctx: &str) -> Result<Rc<DecodedImage>, SceneError> {
         if let Some(Some(done)) = self.images.get(ii) {
             return Ok(Rc::clone(done));
         }
@@ -1112,7 +1112,7 @@ impl<'a> Loader<'a> {
                     .collect(),
             )
         };
-        let image = Rc::new(LinearImage {
+        let image = Rc::new(DecodedImage {
             width,
             height,
             texels,

@@ -4,8 +4,9 @@
 //! glTF samplers. An 8-bit image keeps its sRGB bytes ([`Texels::Srgb8`],
 //! 4 bytes a texel) and each fetched texel is decoded through a 256-entry
 //! table, which gives exactly the values decoding at load would (the same
-//! table) from a quarter of the memory: a render's texel fetches are cache
-//! misses, so the smaller image is the faster one. Other images (16-bit,
+//! table) in a quarter of the memory and with no decoding pass at load
+//! (ToyCar: peak memory 105 → 68 MB, load 0.075 → 0.045 s; render time the
+//! same, as a fetch costs its cache miss either way). Other images (16-bit,
 //! float) are decoded to linear f32 at load ([`Texels::Linear`]).
 
 use glam::{Vec2, Vec4};
@@ -68,14 +69,6 @@ impl Texels {
                 let table = &*SRGB8;
                 v.iter().map(|&t| table.decode(t)).collect()
             }
-        }
-    }
-
-    /// Bytes held.
-    pub fn bytes(&self) -> usize {
-        match self {
-            Texels::Linear(v) => std::mem::size_of_val(v.as_slice()),
-            Texels::Srgb8(v) => std::mem::size_of_val(v.as_slice()),
         }
     }
 }

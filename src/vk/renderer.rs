@@ -77,15 +77,9 @@ pub struct Batch {
     pub rays: RayCounts,
 }
 
-impl Batch {
-    /// Pixel `i`'s finite samples as (sum, sum of squares) in f64, what the
-    /// [`Accumulator`] holds, and its count of non-finite samples.
-    pub fn pixel_sums(&self, i: usize) -> ([f64; 3], [f64; 3], u32) {
-        moment_sums(&self.moments[i])
-    }
-}
-
-/// [`Batch::pixel_sums`] of one pixel's moments.
+/// One pixel's [`Batch`] moments as its finite samples' (sum, sum of
+/// squares) in f64, what the [`Accumulator`] holds, and its count of
+/// non-finite samples.
 fn moment_sums(m: &[f32; 8]) -> ([f64; 3], [f64; 3], u32) {
     let (nonfinite, n) = (m[3] as u32, m[7] as f64);
     let mean = [m[0] as f64, m[1] as f64, m[2] as f64];
@@ -996,8 +990,8 @@ impl VulkanRenderer {
         let mut batch_spp = 1u32;
         // The moments of this render's samples so far, carried from batch to
         // batch (so the image does not depend on the dispatch sizes, which
-        // follow the clock), and what `acc` held before them.
-        // (No copy of an empty accumulator: it would be 48 bytes a pixel.)
+        // follow the clock), and what `acc` held before them (no copy of an
+        // empty accumulator, 48 bytes a pixel).
         let before = (acc.spp > 0).then(|| acc.clone());
         let mut state: Option<Vec<[f32; 8]>> = None;
         let reason = loop {
@@ -1019,11 +1013,11 @@ impl VulkanRenderer {
             let mut nonfinite = 0;
             for (i, m) in b.moments.iter().enumerate() {
                 let (sum, sum_sq, bad) = moment_sums(m);
-                let (b, b_sq) = before
+                let (prev, prev_sq) = before
                     .as_ref()
                     .map_or(([0.0; 3], [0.0; 3]), |a| (a.sum[i], a.sum_sq[i]));
-                acc.sum[i] = [0, 1, 2].map(|c| b[c] + sum[c]);
-                acc.sum_sq[i] = [0, 1, 2].map(|c| b_sq[c] + sum_sq[c]);
+                acc.sum[i] = [0, 1, 2].map(|c| prev[c] + sum[c]);
+                acc.sum_sq[i] = [0, 1, 2].map(|c| prev_sq[c] + sum_sq[c]);
                 nonfinite += bad as u64;
             }
             stats.nonfinite_samples = nonfinite;
