@@ -324,8 +324,9 @@ fn median(mut v: Vec<f64>) -> f64 {
 }
 
 /// Resolves `choice` for a render of `ps` with `base` (whose `estimator` and
-/// `spec` are ignored): a named estimator as it is, `Auto` by the pilot (see the module docs). `allowed` is the render's
-/// `--skips`. Runs on the current rayon pool.
+/// `spec` are ignored): a named estimator as it is, `Auto` by the pilot (see
+/// the module docs). `allowed` is the render's `--skips`. Runs on the current
+/// rayon pool.
 pub fn choose_estimator(
     ps: &PreparedScene,
     base: &KernelParams,

@@ -328,11 +328,10 @@ fn sobol_pairs_are_nets_at_every_power_of_two() {
     // of a pixel put one point in each elementary interval of area 2^-m.
     for (pixel, seed) in [(0u32, 0u32), (1, 0), (12_345, 7), (u32::MAX, u32::MAX)] {
         for dim in [0u32, 2, 4, 6, 38, 200] {
-            let rng = Rng::new(pixel, 0, seed, Sampler::Sobol);
             for m in 0..=12u32 {
                 let points: Vec<[f32; 2]> = (0..1u32 << m)
                     .map(|s| {
-                        let r = Rng { sample: s, ..rng };
+                        let r = Rng::new(pixel, s, seed, Sampler::Sobol);
                         let p = r.get2(dim);
                         // The pair is its two 1D values.
                         assert_eq!(p, [r.get(dim), r.get(dim + 1)]);
@@ -467,10 +466,11 @@ fn cached_pixel_seeds_give_the_same_values() {
         let cache = PixelSeeds::new(pixel, seed);
         for sample in [0u32, 1, 2, 3, 63, 1000, u32::MAX] {
             let plain = Rng::new(pixel, sample, seed, Sampler::Sobol);
-            let cached = Rng {
-                cache: Some(&cache),
-                ..plain
-            };
+            let cached = Rng::with_pixel_seeds(&cache, sample);
+            assert_eq!(
+                (cached.pixel, cached.sample, cached.seed, cached.sampler),
+                (pixel, sample, seed, Sampler::Sobol)
+            );
             for dim in 0..(2 * CACHED_PAIRS as u32 + 8) {
                 assert_eq!(plain.get(dim).to_bits(), cached.get(dim).to_bits());
                 if dim % 2 == 0 {

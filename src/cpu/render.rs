@@ -70,9 +70,9 @@ fn render_tile<const S: u32>(
             let cache =
                 (params.sampler == Sampler::Sobol).then(|| PixelSeeds::new(pixel, params.seed));
             for s in samples.clone() {
-                let rng = Rng {
-                    cache: cache.as_ref(),
-                    ..Rng::new(pixel, s, params.seed, params.sampler)
+                let rng = match &cache {
+                    Some(seeds) => Rng::with_pixel_seeds(seeds, s),
+                    None => Rng::new(pixel, s, params.seed, params.sampler),
                 };
                 let l = trace_path_rng::<S>(ps, params, x, y, &rng, &mut rays);
                 if !l.is_finite() {

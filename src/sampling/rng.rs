@@ -216,12 +216,16 @@ const CACHED_VERTICES: u32 = 5;
 /// without them (`tests/sampling.rs`), so the GPU twin needs no copy.
 #[derive(Clone, Debug)]
 pub struct PixelSeeds {
+    pixel: u32,
+    seed: u32,
     seeds: [[u32; 4]; CACHED_PAIRS],
 }
 
 impl PixelSeeds {
     pub fn new(pixel: u32, seed: u32) -> PixelSeeds {
         PixelSeeds {
+            pixel,
+            seed,
             seeds: std::array::from_fn(|pair| sobol_seeds(pixel, pair as u32, seed)),
         }
     }
@@ -234,11 +238,10 @@ pub struct Rng<'a> {
     pub sample: u32,
     pub seed: u32,
     pub sampler: Sampler,
-    /// This pixel's pair seeds, when the caller computed them (set with
-    /// `Rng { cache: Some(&seeds), ..Rng::new(…) }`, `seeds` from
-    /// [`PixelSeeds::new`] of the same pixel and seed); later pairs, and every
-    /// pair without it, are computed as needed.
-    pub cache: Option<&'a PixelSeeds>,
+    /// This pixel's pair seeds, when the caller computed them
+    /// ([`Rng::with_pixel_seeds`], which takes the pixel and seed from them);
+    /// later pairs, and every pair without it, are computed as needed.
+    cache: Option<&'a PixelSeeds>,
 }
 
 const _: () = assert!(
@@ -262,6 +265,16 @@ impl<'a> Rng<'a> {
             seed,
             sampler,
             cache: None,
+        }
+    }
+
+    /// The `sobol` sampler's values for `sample` of the pixel and seed that
+    /// `seeds` were made for, reading the cached pairs from them.
+    #[inline]
+    pub fn with_pixel_seeds(seeds: &'a PixelSeeds, sample: u32) -> Rng<'a> {
+        Rng {
+            cache: Some(seeds),
+            ..Rng::new(seeds.pixel, sample, seeds.seed, Sampler::Sobol)
         }
     }
 
