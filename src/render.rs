@@ -50,19 +50,17 @@ pub struct PreparedScene {
 impl PreparedScene {
     pub fn new(scene: Scene) -> PreparedScene {
         let start = Instant::now();
-        let tris: Vec<[Vec3; 3]> = crate::bvh::par_map(&scene.indices, |&[a, b, c]| {
-            [a, b, c].map(|i| Vec3::from(scene.positions[i as usize]))
-        });
-        let bvh = Bvh::build(&tris);
+        let bvh = Bvh::build_indexed(&scene.positions, &scene.indices);
         let bvh_seconds = start.elapsed().as_secs_f64();
-        let tri_normal = tris
-            .iter()
-            .map(|[a, b, c]| crate::scene::triangle_normal(*a, *b, *c))
-            .collect();
-        let tri_errors = tris
-            .iter()
-            .map(|[a, b, c]| crate::geometry::TriErrors::new(*a, *b, *c))
-            .collect();
+        let n = scene.triangle_count();
+        let tri_normal = crate::bvh::par_map_range(n, |t| {
+            let [a, b, c] = scene.triangle(t);
+            crate::scene::triangle_normal(a, b, c)
+        });
+        let tri_errors = crate::bvh::par_map_range(n, |t| {
+            let [a, b, c] = scene.triangle(t);
+            crate::geometry::TriErrors::new(a, b, c)
+        });
         let lights = LightList::build(&scene);
         static NEXT_ID: AtomicU64 = AtomicU64::new(0);
         PreparedScene {

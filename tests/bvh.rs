@@ -643,6 +643,31 @@ fn sample_models_match_brute_force() {
     }
 }
 
+/// `Bvh::build_indexed`, which the renderer uses, reads the corners through
+/// the index buffer instead of a copy of them: the same tree to the bit.
+#[test]
+fn indexed_build_is_the_build_of_the_copied_corners() {
+    let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/assets/gltf-samples");
+    for m in ["Suzanne/glTF/Suzanne.gltf", "ToyCar/glTF/ToyCar.gltf"] {
+        let path = format!("{root}/{m}");
+        let scene =
+            hemi::scene::load(&path, &Default::default()).unwrap_or_else(|e| panic!("{m}: {e}"));
+        let tris: Vec<Tri> = (0..scene.triangle_count())
+            .map(|t| scene.triangle(t))
+            .collect();
+        let copied = Bvh::build(&tris);
+        let indexed = Bvh::build_indexed(&scene.positions, &scene.indices);
+        assert!(
+            copied.nodes.len() > 1000,
+            "{m}: too small a tree to mean much"
+        );
+        assert_eq!(copied.nodes, indexed.nodes, "{m}");
+        assert_eq!(copied.tri_order, indexed.tri_order, "{m}");
+        assert_eq!(copied.wide.nodes, indexed.wide.nodes, "{m}");
+        assert_eq!(copied.wide.tris, indexed.wide.tris, "{m}");
+    }
+}
+
 /// Rays for the 4-wide tests: random, axis-aligned (zero components) and
 /// towards the corners of `pts` (through edges and vertices exactly), from
 /// origins some of which lie exactly on a coordinate of `pts`.

@@ -241,9 +241,14 @@ impl<'a> Part<'a> {
     }
 }
 
-pub(crate) fn build(tris: &[[Vec3; 3]], params: &BuildParams) -> Built {
+/// The tree over `n` triangles, triangle `i` having the corners `corners(i)`.
+pub(crate) fn build(
+    n: usize,
+    corners: &(impl Fn(usize) -> [Vec3; 3] + Sync),
+    params: &BuildParams,
+) -> Built {
     assert!(
-        tris.len() < (u32::MAX / 2) as usize,
+        n < (u32::MAX / 2) as usize,
         "BVH: too many triangles for u32 node indices"
     );
     let params = BuildParams {
@@ -251,20 +256,20 @@ pub(crate) fn build(tris: &[[Vec3; 3]], params: &BuildParams) -> Built {
         bins: params.bins.clamp(2, MAX_BINS),
         ..*params
     };
-    if tris.is_empty() {
+    if n == 0 {
         return Built {
             nodes: Vec::new(),
             tri_order: Vec::new(),
         };
     }
-    let mut prims: Vec<PrimRef> = super::par_map(tris, |t| {
-        let [a, b, c] = t.map(Vec3A::from);
+    let mut prims: Vec<PrimRef> = super::par_map_range(n, |i| {
+        let [a, b, c] = corners(i).map(Vec3A::from);
         Box3 {
             lo: a.min(b).min(c),
             hi: a.max(b).max(c),
         }
     });
-    let mut ids: Vec<u32> = (0..tris.len() as u32).collect();
+    let mut ids: Vec<u32> = (0..n as u32).collect();
     let bounds = Bounds::of_par(&prims);
     let part = Part {
         prims: &mut prims,
@@ -487,12 +492,16 @@ impl BinMap {
         f.as_ivec3().to_array().map(|i| i as usize)
     }
 
-    /// Whether a primitive goes left of the plane before bin `k` on `axis`
-    /// (the same arithmetic as [`BinMap::index`], on one lane).
+    /// Whether a primitive goes left of the plane before bin `k` on `axis`:
+    /// whether [`BinMap::index`] puts it in a bin below `k`, decided without
+    /// its conversion to an integer. For the clamped bin coordinate `f` and
+    /// the integer `1 <= k <= bins − 1`, `trunc(f) < k` exactly when `f < k`;
+    /// the clamp to `bins − 1` cannot change that comparison, the clamp to 0
+    /// can only for a NaN (which `max` turns into 0, bin 0), so only it stays.
     #[inline(always)]
     fn side(self, axis: usize, k: usize) -> impl Fn(&PrimRef) -> bool {
-        let (min, scale, last) = (self.min[axis], self.scale[axis], self.last[axis]);
-        move |p| ((((c2(p)[axis] - min) * scale).max(0.0).min(last)) as usize) < k
+        let (min, scale, k) = (self.min[axis], self.scale[axis], k as f32);
+        move |p| ((c2(p)[axis] - min) * scale).max(0.0) < k
     }
 }
 
@@ -916,4 +925,69 @@ fn median_split(part: &mut Part, bounds: &Bounds) -> (usize, Bounds, Bounds) {
     }
     let (l, r) = part.prims.split_at(mid);
     (mid, Bounds::of(l), Bounds::of(r))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The partition's side test decides as the binning does, for every
+    /// plane, on centroids at, beside and between the bin boundaries, outside
+    /// the bounds, and non-finite.
+    #[test]
+    fn side_agrees_with_the_bin_index() {
+        let cent = Box3 {
+            lo: Vec3A::new(-1.0, 0.0, 3.0),
+            hi: Vec3A::new(1.0, 1e-3, 3.0 + 1e-6),
+        };
+        let mut centroids = Vec::new();
+        for a in 0..3 {
+            let (lo, hi) = (cent.lo[a], cent.hi[a]);
+            for i in 0..=64 * 8 {
+                let x = lo + (hi - lo) * i as f32 / (64.0 * 8.0);
+                for y in [x, x.next_up(), x.next_down()] {
+                    let mut c = Vec3A::splat(lo);
+                    c[a] = y;
+                    centroids.push(c);
+                }
+            }
+            for y in [
+                f32::NAN,
+                f32::INFINITY,
+                f32::NEG_INFINITY,
+                lo - 1.0,
+                hi + 1.0,
+            ] {
+                let mut c = Vec3A::splat(lo);
+                c[a] = y;
+                centroids.push(c);
+            }
+        }
+        let mut checked = 0;
+        for bins in [2, 7, 16, 64] {
+            let map = BinMap::new(&cent, bins);
+            for &c in &centroids {
+                // A primitive whose doubled centroid `c2` is `c`.
+                let p = Box3 {
+                    lo: c,
+                    hi: Vec3A::ZERO,
+                };
+                assert_eq!(
+                    c2(&p).to_array().map(f32::to_bits),
+                    c.to_array().map(f32::to_bits)
+                );
+                for (axis, bin) in map.index(c).into_iter().enumerate() {
+                    for k in 1..bins {
+                        assert_eq!(
+                            map.side(axis, k)(&p),
+                            bin < k,
+                            "bins {bins}, axis {axis}, plane {k}, centroid {c}"
+                        );
+                        checked += 1;
+                    }
+                }
+            }
+        }
+        assert!(checked > 100_000);
+    }
 }

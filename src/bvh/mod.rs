@@ -45,10 +45,19 @@ const PAR_MIN: usize = 4096;
 /// `items.iter().map(f).collect()`, in parallel above [`PAR_MIN`] items
 /// (in order either way).
 pub(crate) fn par_map<T: Sync, U: Send>(items: &[T], f: impl Fn(&T) -> U + Sync + Send) -> Vec<U> {
-    if items.len() < PAR_MIN {
-        items.iter().map(f).collect()
+    par_map_range(items.len(), |i| f(&items[i]))
+}
+
+/// `(0..n).map(f).collect()`, in parallel above [`PAR_MIN`] items (in order either way).
+pub(crate) fn par_map_range<U: Send>(n: usize, f: impl Fn(usize) -> U + Sync + Send) -> Vec<U> {
+    if n < PAR_MIN {
+        (0..n).map(f).collect()
     } else {
-        items.par_iter().with_min_len(PAR_MIN / 4).map(f).collect()
+        (0..n)
+            .into_par_iter()
+            .with_min_len(PAR_MIN / 4)
+            .map(f)
+            .collect()
     }
 }
 
@@ -87,8 +96,29 @@ impl Bvh {
 
     /// Builds with explicit tunables (for experiments and benchmarks).
     pub fn build_with(tris: &[[Vec3; 3]], params: &BuildParams) -> Bvh {
-        let built = build::build(tris, params);
-        let wide = wide::collapse(&built.nodes, tris, &built.tri_order);
+        Bvh::build_from(tris.len(), |i| tris[i], params)
+    }
+
+    /// [`Bvh::build`] over indexed triangles (`indices[i]` names triangle
+    /// `i`'s corners in `positions`), the same tree without a copy of their
+    /// corners: fresh memory costs here about as much to touch as the build's
+    /// own passes over it (1.6 µs per 4-KiB page, measured), so a renderer
+    /// that keeps its triangles indexed builds from them as they are.
+    ///
+    /// Panics if an index is out of range (a loaded scene has none).
+    pub fn build_indexed(positions: &[[f32; 3]], indices: &[[u32; 3]]) -> Bvh {
+        let corners = |i: usize| indices[i].map(|v| Vec3::from(positions[v as usize]));
+        Bvh::build_from(indices.len(), corners, &BuildParams::default())
+    }
+
+    /// The build over `n` triangles whose corners `corners(i)` gives.
+    fn build_from(
+        n: usize,
+        corners: impl Fn(usize) -> [Vec3; 3] + Sync,
+        params: &BuildParams,
+    ) -> Bvh {
+        let built = build::build(n, &corners, params);
+        let wide = wide::collapse(&built.nodes, &corners, &built.tri_order);
         Bvh {
             wide,
             nodes: built.nodes,

@@ -78,15 +78,19 @@ impl Node4 {
     };
 }
 
-/// The wide tree of the binary `nodes` (root at 0) over the triangles
-/// `tris` as given to the builder, which `tri_order` puts in leaf order;
+/// The wide tree of the binary `nodes` (root at 0) over the triangles whose
+/// corners `corners(id)` gives, ids as given to the builder, which `tri_order` puts in leaf order;
 /// empty for an empty tree. A root leaf becomes a wide root with one leaf
 /// lane.
 ///
 /// Two passes: a sequential walk decides the shape (which binary node each
 /// lane takes, where each wide node and group goes), then the nodes and
 /// groups, most of the bytes, are written in parallel.
-pub fn collapse(nodes: &[Node], tris: &[[Vec3; 3]], tri_order: &[u32]) -> Wide {
+pub fn collapse(
+    nodes: &[Node],
+    corners: &(impl Fn(usize) -> [Vec3; 3] + Sync),
+    tri_order: &[u32],
+) -> Wide {
     if nodes.is_empty() {
         return Wide::default();
     }
@@ -108,7 +112,7 @@ pub fn collapse(nodes: &[Node], tris: &[[Vec3; 3]], tri_order: &[u32]) -> Wide {
         nodes,
         size: &size,
         wide: Vec::with_capacity(nodes.len() / 4 + 1),
-        groups: Vec::with_capacity(tris.len() / 2 + 1),
+        groups: Vec::with_capacity(tri_order.len() / 2 + 1),
     };
     shape.wide.push([Lane::NONE; WIDTH]);
     match shape.leaf_range(0) {
@@ -138,7 +142,7 @@ pub fn collapse(nodes: &[Node], tris: &[[Vec3; 3]], tri_order: &[u32]) -> Wide {
             .iter()
             .enumerate()
         {
-            for (v, corner) in tris[id as usize].iter().enumerate() {
+            for (v, corner) in corners(id as usize).iter().enumerate() {
                 for a in 0..3 {
                     p[v][a][lane] = corner[a];
                 }
