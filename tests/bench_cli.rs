@@ -236,6 +236,72 @@ fn ply_counts(path: &Path) -> (usize, usize) {
     (v, f)
 }
 
+/// The PLY's vertex positions (x, y, z of each 20-byte vertex).
+fn ply_positions(path: &Path) -> Vec<[f32; 3]> {
+    let (v, _) = ply_counts(path);
+    let data = std::fs::read(path).unwrap();
+    let start = data.windows(11).position(|w| w == b"end_header\n").unwrap() + 11;
+    let f = |at: usize| f32::from_le_bytes(data[at..at + 4].try_into().unwrap());
+    (0..v)
+        .map(|i| [0, 1, 2].map(|k| f(start + 20 * i + 4 * k)))
+        .collect()
+}
+
+/// The export is the scene scaled by a power of two to 64–128 units (so
+/// Mitsuba's absolute ray offsets stay negligible): every exported vertex is
+/// a scene vertex times that power exactly, and the camera moves with it.
+#[test]
+fn export_mitsuba_scales_the_scene_exactly_by_a_power_of_two() {
+    use hemi::bench::mitsuba::{export, export_scale, ExportOptions, MitsubaSampler};
+    for size in [1e-3f32, 0.108, 1.0, 64.0, 100.0, 555.0, 3e7] {
+        let s = export_scale(size);
+        assert_eq!(s.to_bits() & 0x007f_ffff, 0, "{s} is not a power of two");
+        assert!((64.0..128.0).contains(&(size * s)), "{size} · {s}");
+    }
+    let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/assets/gltf-samples");
+    let scene = hemi::scene::load(
+        &format!("{root}/ToyCar/glTF/ToyCar.gltf"),
+        &Default::default(),
+    )
+    .unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let opts = ExportOptions {
+        width: 32,
+        height: 32,
+        spp: 1,
+        max_depth: 5,
+        sky: Some([1.0; 3]),
+        sampler: MitsubaSampler::Independent,
+    };
+    let summary = export(&scene, dir.path(), &opts).unwrap();
+    // ToyCar is about 0.1 units across: scaled by 2^10.
+    assert_eq!(summary.scale, 1024.0);
+    let scaled: std::collections::HashSet<[u32; 3]> = scene
+        .positions
+        .iter()
+        .map(|p| p.map(|c| (c * summary.scale).to_bits()))
+        .collect();
+    let mut checked = 0;
+    for m in ["m0.ply", "m1.ply", "m2.ply"] {
+        for p in ply_positions(&dir.path().join("meshes").join(m)) {
+            assert!(scaled.contains(&p.map(f32::to_bits)), "{m}: {p:?}");
+            checked += 1;
+        }
+    }
+    assert!(checked > 1000);
+    let xml = std::fs::read_to_string(&summary.xml).unwrap();
+    let key = r#"<lookat origin=""#;
+    let at = xml.find(key).unwrap() + key.len();
+    let origin: Vec<f32> = xml[at..]
+        .split('"')
+        .next()
+        .unwrap()
+        .split(", ")
+        .map(|c| c.parse().unwrap())
+        .collect();
+    assert_eq!(origin, (scene.camera.origin * summary.scale).to_array());
+}
+
 #[test]
 fn export_mitsuba_writes_twosided_bsdfs_one_sided_emitters_and_the_camera() {
     let dir = tempfile::tempdir().unwrap();

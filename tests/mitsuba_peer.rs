@@ -107,13 +107,14 @@ fn welch_min_p(a: &Estimate, b: &Estimate) -> (f64, usize, f64) {
     (min_p, worst, thr)
 }
 
-fn hemi_estimate(ps: &PreparedScene, max_depth: u32, spp: u32) -> Estimate {
+fn hemi_estimate(ps: &PreparedScene, sky: Option<[f32; 3]>, max_depth: u32, spp: u32) -> Estimate {
     let s = RenderSettings {
         width: SIZE,
         height: SIZE,
         spp,
         seed: 11,
         max_depth,
+        sky,
         ..RenderSettings::default()
     };
     let (acc, _) = render(ps, &s, &mut NoProgress).unwrap();
@@ -132,7 +133,9 @@ fn hemi_estimate(ps: &PreparedScene, max_depth: u32, spp: u32) -> Estimate {
     }
 }
 
-fn compare(spec: &str, hemi_spp: u32) {
+/// `spec` (`builtin:NAME` or a path under the sample models) under `sky`
+/// (`None`: hemi's default rule), hemi at `hemi_spp`.
+fn compare(spec: &str, sky: Option<[f32; 3]>, hemi_spp: u32) {
     if std::env::var("HEMI_MITSUBA_TEST").as_deref() != Ok("1") {
         say(&format!(
             "SKIPPED: hemi vs Mitsuba 3 on {spec}: takes minutes; run `make test-mitsuba` (or set HEMI_MITSUBA_TEST=1)"
@@ -145,10 +148,20 @@ fn compare(spec: &str, hemi_spp: u32) {
         ));
         return;
     };
-    let scene = hemi::scene::load(spec, &Default::default()).unwrap();
+    let path = match spec.strip_prefix("builtin:") {
+        Some(_) => spec.to_string(),
+        None => format!(
+            "{}/../shared/assets/gltf-samples/{spec}",
+            env!("CARGO_MANIFEST_DIR")
+        ),
+    };
+    let scene = hemi::scene::load(&path, &Default::default()).unwrap();
     let ps = PreparedScene::new(scene);
     let dir = tempfile::tempdir().unwrap();
-    let settings = RenderSettings::default();
+    let settings = RenderSettings {
+        sky,
+        ..RenderSettings::default()
+    };
     let export = mitsuba::export(
         &ps.scene,
         dir.path(),
@@ -187,7 +200,7 @@ fn compare(spec: &str, hemi_spp: u32) {
             .collect(),
         dof: k - 1.0,
     };
-    let hemi = hemi_estimate(&ps, settings.max_depth, hemi_spp);
+    let hemi = hemi_estimate(&ps, sky, settings.max_depth, hemi_spp);
 
     let (p_px, worst, thr_px) = welch_min_p(&hemi, &mitsuba);
     let (p_blk, worst_blk, thr_blk) = welch_min_p(
@@ -217,10 +230,19 @@ fn compare(spec: &str, hemi_spp: u32) {
         mitsuba.mean[worst],
         mitsuba.var[worst].sqrt()
     );
+    let (hb, mb) = (
+        hemi.blocks(SIZE, SIZE, BLOCK),
+        mitsuba.blocks(SIZE, SIZE, BLOCK),
+    );
     assert!(
         p_blk > thr_blk,
-        "{spec}: block {} differs (p = {p_blk:e})",
-        worst_blk / 3
+        "{spec}: block {} channel {} differs: hemi {} ± {}, Mitsuba {} ± {} (p = {p_blk:e})",
+        worst_blk / 3,
+        worst_blk % 3,
+        hb.mean[worst_blk],
+        hb.var[worst_blk].sqrt(),
+        mb.mean[worst_blk],
+        mb.var[worst_blk].sqrt()
     );
     assert!(
         p_mean > ALPHA,
@@ -228,7 +250,7 @@ fn compare(spec: &str, hemi_spp: u32) {
     );
 
     // Negative control: direct light only must be told apart.
-    let direct = hemi_estimate(&ps, 2, 256);
+    let direct = hemi_estimate(&ps, sky, 2, 256);
     let (p_dir, _, thr) = welch_min_p(
         &direct.blocks(SIZE, SIZE, BLOCK),
         &mitsuba.blocks(SIZE, SIZE, BLOCK),
@@ -244,7 +266,15 @@ fn compare(spec: &str, hemi_spp: u32) {
 
 #[test]
 fn cornell_box_agrees_with_mitsuba() {
-    compare("builtin:cornell", 4096);
+    compare("builtin:cornell", None, 4096);
+}
+
+/// A textured model under a sky, 0.1 units across: before the export scaled
+/// the scene up (`mitsuba::export_scale`), Mitsuba's absolute ray offsets
+/// leaked light through its creases and its image mean came out 0.2 % high.
+#[test]
+fn toycar_under_a_sky_agrees_with_mitsuba() {
+    compare("ToyCar/glTF/ToyCar.gltf", Some([1.0; 3]), 4096);
 }
 
 /// More samples on hemi's side here: the double-sided panel hangs 1.2 mm in
@@ -256,5 +286,5 @@ fn cornell_box_agrees_with_mitsuba() {
 /// approximation needs more samples; see BENCHMARKS.md.
 #[test]
 fn cornell_multilight_agrees_with_mitsuba() {
-    compare("builtin:cornell-multilight", 16384);
+    compare("builtin:cornell-multilight", None, 16384);
 }

@@ -266,12 +266,13 @@ pub fn export(a: &ExportArgs) -> anyhow::Result<()> {
         eprintln!("hemi: warning: {}: {w}", a.scene);
     }
     eprintln!(
-        "hemi: wrote {} ({} meshes, {} emitters, {} textures, {} triangles)",
+        "hemi: wrote {} ({} meshes, {} emitters, {} textures, {} triangles, coordinates × {})",
         summary.xml.display(),
         summary.meshes,
         summary.emitters,
         summary.textures,
-        summary.triangles
+        summary.triangles,
+        summary.scale
     );
     Ok(())
 }

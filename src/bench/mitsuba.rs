@@ -28,6 +28,17 @@
 //!   hemi at 1, which changes the noise, not the mean).
 //! * Sky: hemi's `--sky` (or its default white sky when the scene has no
 //!   emitters) becomes a `constant` emitter.
+//! * Scale: the whole scene (meshes, camera, clip planes) is written scaled
+//!   by the power of two [`export_scale`] that brings its size to 64–128
+//!   units; a power of two scales every coordinate exactly, and radiance does
+//!   not depend on units, so the image is the same. Mitsuba offsets every
+//!   ray it spawns by `(1 + max|p|)·8.9e-5` along the normal, an absolute
+//!   offset for coordinates below 1: in ToyCar's 0.1-unit scene that is
+//!   1/1000 of the scene, and light leaked through every crease. Measured
+//!   (`max_depth 2`, 128², four seeds × 1024 spp each side): Mitsuba's image
+//!   mean +0.373 % ± 0.004 % above hemi's at the scene's own size, −0.002 %
+//!   ± 0.004 % scaled by 100 (hemi's offsets scale with the geometry, so its
+//!   image does not change with the units; `tests/stress.rs` checks that).
 //!
 //! What is not exported: vertex colours (`COLOR_0`, a warning) and different
 //! UV transforms for the base colour and emissive textures of one material
@@ -80,10 +91,25 @@ impl MitsubaSampler {
     }
 }
 
+/// The power of two the exported scene is scaled by: the one that brings a
+/// scene of size (bounding-box diagonal) `size` to `[64, 128)` units, as
+/// far as `2^±100` goes (see the module docs).
+pub fn export_scale(size: f32) -> f32 {
+    let k = (64.0 / size as f64).log2().ceil();
+    let k = if k.is_finite() {
+        k.clamp(-100.0, 100.0)
+    } else {
+        0.0
+    };
+    2f64.powi(k as i32) as f32
+}
+
 /// What was written.
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct ExportSummary {
     pub xml: PathBuf,
+    /// The exported coordinates are hemi's × this ([`export_scale`]).
+    pub scale: f32,
     pub meshes: usize,
     pub textures: usize,
     pub emitters: usize,
@@ -185,13 +211,17 @@ pub fn export(scene: &Scene, dir: &Path, opts: &ExportOptions) -> anyhow::Result
     std::fs::create_dir_all(dir.join("meshes"))?;
     let mut warnings = Vec::new();
     let bounds = scene.bounds();
-    let size = bounds.diagonal().length().max(1e-6);
+    let scale = export_scale(bounds.diagonal().length());
+    // Sizes and points below are in the exported (scaled) units.
+    let size = (bounds.diagonal().length() * scale).max(1e-6);
+    let center = bounds.center() * scale;
     let cam = &scene.camera;
+    let cam_origin = cam.origin * scale;
     let mut xml = String::new();
     let _ = writeln!(
         xml,
         "<?xml version=\"1.0\" encoding=\"utf-8\"?>\n\
-         <!-- {} exported by hemi {} (hemi export-mitsuba); see src/bench/mitsuba.rs for the conventions. -->\n\
+         <!-- {} exported by hemi {} (hemi export-mitsuba), coordinates scaled by {:e}; see src/bench/mitsuba.rs for the conventions. -->\n\
          <scene version=\"3.0.0\">\n\
          \x20 <default name=\"spp\" value=\"{}\"/>\n\
          \x20 <default name=\"resx\" value=\"{}\"/>\n\
@@ -203,6 +233,7 @@ pub fn export(scene: &Scene, dir: &Path, opts: &ExportOptions) -> anyhow::Result
          \x20 </integrator>",
         xml_escape(&scene.source),
         crate::render::VERSION,
+        scale,
         opts.spp,
         opts.width,
         opts.height,
@@ -214,7 +245,7 @@ pub fn export(scene: &Scene, dir: &Path, opts: &ExportOptions) -> anyhow::Result
     let forward = -cam.world_from_camera.col(2);
     let _ = right;
     // The farthest geometry from the camera bounds the far clip.
-    let far = (bounds.center() - cam.origin).length() + size;
+    let far = (center - cam_origin).length() + size;
     let _ = writeln!(
         xml,
         "  <sensor type=\"perspective\">\n\
@@ -237,8 +268,8 @@ pub fn export(scene: &Scene, dir: &Path, opts: &ExportOptions) -> anyhow::Result
         cam.yfov.to_degrees(),
         1e-6 * size,
         far * 2.0,
-        v3s(cam.origin),
-        v3s(cam.origin + forward),
+        v3s(cam_origin),
+        v3s(cam_origin + forward),
         v3s(up),
         opts.sampler.name()
     );
@@ -284,7 +315,7 @@ pub fn export(scene: &Scene, dir: &Path, opts: &ExportOptions) -> anyhow::Result
         for &t in tris {
             let f = scene.indices[t].map(|v| {
                 *remap.entry(v).or_insert_with(|| {
-                    pos.push(scene.positions[v as usize]);
+                    pos.push(scene.positions[v as usize].map(|c| c * scale));
                     let uv = match uv_ref {
                         Some(r) => {
                             let src = if r.texcoord == 1 {
@@ -384,6 +415,7 @@ pub fn export(scene: &Scene, dir: &Path, opts: &ExportOptions) -> anyhow::Result
     std::fs::write(&xml_path, xml)?;
     Ok(ExportSummary {
         xml: xml_path,
+        scale,
         meshes,
         textures,
         emitters,
