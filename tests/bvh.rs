@@ -613,11 +613,22 @@ fn stats_serialize() {
     assert!(s.sah_cost > 0.0 && s.leaves >= 50 / 8);
 }
 
-/// The sample models, as the renderer sees them (world space, after the loader
-/// dropped degenerate triangles), against brute force: same hit and `t`.
+/// The sample model at `m` (relative to the sample folder) and its
+/// triangles as the renderer sees them (world space, after the loader dropped
+/// degenerate triangles).
+fn sample_model(m: &str) -> (hemi::scene::Scene, Vec<Tri>) {
+    let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/assets/gltf-samples");
+    let scene = hemi::scene::load(&format!("{root}/{m}"), &Default::default())
+        .unwrap_or_else(|e| panic!("{m}: {e}"));
+    let tris = (0..scene.triangle_count())
+        .map(|t| scene.triangle(t))
+        .collect();
+    (scene, tris)
+}
+
+/// The sample models, as the renderer sees them, against brute force: same hit and `t`.
 #[test]
 fn sample_models_match_brute_force() {
-    let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/assets/gltf-samples");
     let models = [
         "Suzanne/glTF/Suzanne.gltf",
         "NegativeScaleTest/glTF-Binary/NegativeScaleTest.glb",
@@ -626,12 +637,7 @@ fn sample_models_match_brute_force() {
         "ToyCar/glTF/ToyCar.gltf",
     ];
     for m in models {
-        let path = format!("{root}/{m}");
-        let scene =
-            hemi::scene::load(&path, &Default::default()).unwrap_or_else(|e| panic!("{m}: {e}"));
-        let tris: Vec<Tri> = (0..scene.triangle_count())
-            .map(|t| scene.triangle(t))
-            .collect();
+        let (_, tris) = sample_model(m);
         // Fewer rays on big meshes keeps brute force to about 10⁸ triangle tests.
         let n_rays = (100_000_000 / tris.len()).clamp(200, 3000);
         let hits = check_against_brute(&tris, n_rays, 17);
@@ -647,14 +653,8 @@ fn sample_models_match_brute_force() {
 /// the index buffer instead of a copy of them: the same tree to the bit.
 #[test]
 fn indexed_build_is_the_build_of_the_copied_corners() {
-    let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/assets/gltf-samples");
     for m in ["Suzanne/glTF/Suzanne.gltf", "ToyCar/glTF/ToyCar.gltf"] {
-        let path = format!("{root}/{m}");
-        let scene =
-            hemi::scene::load(&path, &Default::default()).unwrap_or_else(|e| panic!("{m}: {e}"));
-        let tris: Vec<Tri> = (0..scene.triangle_count())
-            .map(|t| scene.triangle(t))
-            .collect();
+        let (scene, tris) = sample_model(m);
         let copied = Bvh::build(&tris);
         let indexed = Bvh::build_indexed(&scene.positions, &scene.indices);
         assert!(
