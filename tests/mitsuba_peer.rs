@@ -203,10 +203,11 @@ fn compare(spec: &str, sky: Option<[f32; 3]>, hemi_spp: u32) {
     let hemi = hemi_estimate(&ps, sky, settings.max_depth, hemi_spp);
 
     let (p_px, worst, thr_px) = welch_min_p(&hemi, &mitsuba);
-    let (p_blk, worst_blk, thr_blk) = welch_min_p(
-        &hemi.blocks(SIZE, SIZE, BLOCK),
-        &mitsuba.blocks(SIZE, SIZE, BLOCK),
+    let (hb, mb) = (
+        hemi.blocks(SIZE, SIZE, BLOCK),
+        mitsuba.blocks(SIZE, SIZE, BLOCK),
     );
+    let (p_blk, worst_blk, thr_blk) = welch_min_p(&hb, &mb);
     let (hw, mw) = (hemi.whole(), mitsuba.whole());
     let (p_mean, _, _) = welch_min_p(&hw, &mw);
     say(&format!(
@@ -220,29 +221,27 @@ fn compare(spec: &str, sky: Option<[f32; 3]>, hemi_spp: u32) {
         mw.var[0].sqrt(),
         worst / 3
     ));
+    // Entry `i` (pixel or block `i / 3`, channel `i % 3`) of both estimates.
+    let both = |i: usize, h: &Estimate, m: &Estimate| {
+        format!(
+            "{} channel {}: hemi {} ± {}, Mitsuba {} ± {}",
+            i / 3,
+            i % 3,
+            h.mean[i],
+            h.var[i].sqrt(),
+            m.mean[i],
+            m.var[i].sqrt()
+        )
+    };
     assert!(
         p_px > thr_px,
-        "{spec}: pixel {} channel {} differs: hemi {} ± {}, Mitsuba {} ± {} (p = {p_px:e})",
-        worst / 3,
-        worst % 3,
-        hemi.mean[worst],
-        hemi.var[worst].sqrt(),
-        mitsuba.mean[worst],
-        mitsuba.var[worst].sqrt()
-    );
-    let (hb, mb) = (
-        hemi.blocks(SIZE, SIZE, BLOCK),
-        mitsuba.blocks(SIZE, SIZE, BLOCK),
+        "{spec}: pixel {} differs (p = {p_px:e})",
+        both(worst, &hemi, &mitsuba)
     );
     assert!(
         p_blk > thr_blk,
-        "{spec}: block {} channel {} differs: hemi {} ± {}, Mitsuba {} ± {} (p = {p_blk:e})",
-        worst_blk / 3,
-        worst_blk % 3,
-        hb.mean[worst_blk],
-        hb.var[worst_blk].sqrt(),
-        mb.mean[worst_blk],
-        mb.var[worst_blk].sqrt()
+        "{spec}: block {} differs (p = {p_blk:e})",
+        both(worst_blk, &hb, &mb)
     );
     assert!(
         p_mean > ALPHA,
