@@ -258,12 +258,8 @@ fn export_mitsuba_scales_the_scene_exactly_by_a_power_of_two() {
         assert_eq!(s.to_bits() & 0x007f_ffff, 0, "{s} is not a power of two");
         assert!((64.0..128.0).contains(&(size * s)), "{size} · {s}");
     }
-    let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/assets/gltf-samples");
-    let scene = hemi::scene::load(
-        &format!("{root}/ToyCar/glTF/ToyCar.gltf"),
-        &Default::default(),
-    )
-    .unwrap();
+    let toycar = common::gltf::sample("ToyCar/glTF/ToyCar.gltf");
+    let scene = hemi::scene::load(toycar.to_str().unwrap(), &Default::default()).unwrap();
     let dir = tempfile::tempdir().unwrap();
     let opts = ExportOptions {
         width: 32,

@@ -1,6 +1,8 @@
 //! BVH tests: traversal against brute force, structural invariants,
 //! determinism across thread counts, and SAH quality against a median split.
 
+mod common;
+
 use glam::Vec3;
 use hemi::bvh::{Bvh, Node, C_ISECT, C_TRAV};
 use hemi::geometry::{intersect_triangle, Aabb, Ray, RayPrecomp};
@@ -617,8 +619,8 @@ fn stats_serialize() {
 /// triangles as the renderer sees them (world space, after the loader dropped
 /// degenerate triangles).
 fn sample_model(m: &str) -> (hemi::scene::Scene, Vec<Tri>) {
-    let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/assets/gltf-samples");
-    let scene = hemi::scene::load(&format!("{root}/{m}"), &Default::default())
+    let path = common::gltf::sample(m);
+    let scene = hemi::scene::load(path.to_str().unwrap(), &Default::default())
         .unwrap_or_else(|e| panic!("{m}: {e}"));
     let tris = (0..scene.triangle_count())
         .map(|t| scene.triangle(t))

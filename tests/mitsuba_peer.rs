@@ -17,6 +17,8 @@
 //! test can fail: hemi with `max_depth 2` (direct light only) against the
 //! same Mitsuba images must be rejected.
 
+mod common;
+
 use hemi::bench::mitsuba::{self, ExportOptions, MitsubaPeer};
 use hemi::render::{render, NoProgress, PreparedScene, RenderSettings};
 use statrs::distribution::{ContinuousCDF, StudentsT};
@@ -150,10 +152,7 @@ fn compare(spec: &str, sky: Option<[f32; 3]>, hemi_spp: u32) {
     };
     let path = match spec.strip_prefix("builtin:") {
         Some(_) => spec.to_string(),
-        None => format!(
-            "{}/../shared/assets/gltf-samples/{spec}",
-            env!("CARGO_MANIFEST_DIR")
-        ),
+        None => common::gltf::sample(spec).display().to_string(),
     };
     let scene = hemi::scene::load(&path, &Default::default()).unwrap();
     let ps = PreparedScene::new(scene);

@@ -211,9 +211,10 @@ pub fn export(scene: &Scene, dir: &Path, opts: &ExportOptions) -> anyhow::Result
     std::fs::create_dir_all(dir.join("meshes"))?;
     let mut warnings = Vec::new();
     let bounds = scene.bounds();
-    let scale = export_scale(bounds.diagonal().length());
+    let extent = bounds.diagonal().length();
+    let scale = export_scale(extent);
     // Sizes and points below are in the exported (scaled) units.
-    let size = (bounds.diagonal().length() * scale).max(1e-6);
+    let size = (extent * scale).max(1e-6);
     let center = bounds.center() * scale;
     let cam = &scene.camera;
     let cam_origin = cam.origin * scale;
@@ -240,10 +241,8 @@ pub fn export(scene: &Scene, dir: &Path, opts: &ExportOptions) -> anyhow::Result
         opts.max_depth,
         RR_START_BOUNCE
     );
-    let right = cam.world_from_camera.col(0);
     let up = cam.world_from_camera.col(1);
     let forward = -cam.world_from_camera.col(2);
-    let _ = right;
     // The farthest geometry from the camera bounds the far clip.
     let far = (center - cam_origin).length() + size;
     let _ = writeln!(
