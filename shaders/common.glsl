@@ -45,7 +45,7 @@ struct Light {
     vec3 normal;
     float luminance;
     vec3 centroid_pos;
-    uint pad0;
+    uint slot;
 };
 
 struct Cluster {

@@ -1,5 +1,6 @@
 // Twin of src/cpu/kernel.rs: one path sample (the seed's NEE + cosine-bounce
-// estimator), same function names, same random dimensions, same roulette.
+// estimator, or both combined by MIS), same function names, same random
+// dimensions, same roulette.
 #ifndef HEMI_KERNEL_GLSL
 #define HEMI_KERNEL_GLSL
 
@@ -158,7 +159,27 @@ vec3 sample_direct(Rng rng, uint bounce, uint tri, vec3 hit_p, vec3 origin, vec3
         return vec3(0.0);
     }
     float pdf_solid_angle = pick_pmf * d2 / (light.area * cos_l);
-    return albedo * FRAC_1_PI * le * (cos_s / pdf_solid_angle);
+    float weight = params.estimator == ESTIMATOR_MIS ? power_heuristic(pdf_solid_angle, cos_s * FRAC_1_PI) : 1.0;
+    return albedo * FRAC_1_PI * le * (cos_s * weight / pdf_solid_angle);
+}
+
+// The MIS weight of the emission of triangle tri at light_p, hit by a bounce
+// in unit direction dir from from_p drawn with pdf_bounce (1 where NEE at
+// from_p cannot draw that point).
+float emitter_hit_weight(uint tri, vec3 from_p, vec3 light_p, vec3 dir, float pdf_bounce) {
+    uint li;
+    if (!light_of_tri(tri, li)) {
+        return 1.0;
+    }
+    Light light = lights[li];
+    float cos_l = abs(dot(light.normal, dir));
+    if (!(cos_l > 0.0)) {
+        return 1.0;
+    }
+    float pick_pmf = SKIP_LIGHT_CDF ? 1.0 : lights_pmf(params.light_pick, from_p, li);
+    vec3 d = light_p - from_p;
+    float pdf_light = pick_pmf * dot(d, d) / (light.area * cos_l);
+    return power_heuristic(pdf_bounce, pdf_light);
 }
 
 vec3 trace_path(uint x, uint y, uint sample_index, inout RayCounts counts) {
@@ -168,12 +189,16 @@ vec3 trace_path(uint x, uint y, uint sample_index, inout RayCounts counts) {
     counts.camera++;
     vec3 beta = vec3(1.0);
     vec3 radiance = vec3(0.0);
-    bool nee = !SKIP_NEE && params.estimator == ESTIMATOR_NEE && params.light_count > 0u;
-    // With NEE and no sky, a hit after the last vertex adds nothing.
-    bool last_useful = SKIP_LAST_BOUNCE && nee && (SKIP_SKY || params.has_sky == 0u);
+    bool nee = !SKIP_NEE && params.estimator != ESTIMATOR_NAIVE && params.light_count > 0u;
+    bool mis = nee && params.estimator == ESTIMATOR_MIS;
+    // With NEE alone and no sky, a hit after the last vertex adds nothing.
+    bool last_useful = SKIP_LAST_BOUNCE && nee && !mis && (SKIP_SKY || params.has_sky == 0u);
     uint bounce = 0u;
     // The triangle the current ray left from (none for the camera ray).
     uint from_tri = 0xffffffffu;
+    // The vertex the current ray left from and its direction's pdf (MIS).
+    vec3 from_p = vec3(0.0);
+    float pdf_bounce = 0.0;
     while (true) {
         Hit hit;
         if (!trace_closest(ray, hit)) {
@@ -190,18 +215,22 @@ vec3 trace_path(uint x, uint y, uint sample_index, inout RayCounts counts) {
         bool front = dot(ng, ray.dir) < 0.0;
         Material mat = materials[tri_material[tri]];
         bool last = bounce + 1u >= params.max_depth;
-        bool emits = !SKIP_HIT_EMISSION && (bounce == 0u || !nee) && (front || mat.double_sided != 0u);
+        bool emits = !SKIP_HIT_EMISSION && (bounce == 0u || !nee || mis) && (front || mat.double_sided != 0u);
         Shading s = shade(tri, hit.b1, hit.b2, !last, emits);
-        radiance += beta * s.emission;
-        if (last || (SKIP_ZERO_THROUGHPUT && s.albedo == vec3(0.0))) {
-            break;
-        }
-        vec3 n = front ? ng : -ng;
         uvec3 vi = uvec3(indices[3u * tri], indices[3u * tri + 1u], indices[3u * tri + 2u]);
         vec3 p0 = position(vi.x);
         vec3 p1 = position(vi.y);
         vec3 p2 = position(vi.z);
         vec3 hit_p = surface_point(p0, p1, p2, hit.b1, hit.b2);
+        if (mis && bounce > 0u && s.emission != vec3(0.0)) {
+            radiance += beta * s.emission * emitter_hit_weight(tri, from_p, hit_p, ray.dir, pdf_bounce);
+        } else {
+            radiance += beta * s.emission;
+        }
+        if (last || (SKIP_ZERO_THROUGHPUT && s.albedo == vec3(0.0))) {
+            break;
+        }
+        vec3 n = front ? ng : -ng;
         // Rays leave from the hit point kept off the edges and lifted off the
         // plane by error bounds (no epsilon in t).
         vec4 errors = tri_errors[tri];
@@ -234,6 +263,8 @@ vec3 trace_path(uint x, uint y, uint sample_index, inout RayCounts counts) {
         counts.bounce++;
         bounce++;
         from_tri = tri;
+        from_p = hit_p;
+        pdf_bounce = max(local.z, 0.0) * FRAC_1_PI;
     }
     return radiance;
 }

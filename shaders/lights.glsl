@@ -109,6 +109,67 @@ bool lights_pick(uint mode, vec3 p, float u, out uint index, out float pmf) {
     return true;
 }
 
+// LightList::light_of_tri: the light made of triangle tri, if it is one
+// (lights are in triangle order).
+bool light_of_tri(uint tri, out uint index) {
+    uint lo = 0u;
+    uint hi = params.light_count;
+    while (lo < hi) {
+        uint mid = (lo + hi) / 2u;
+        uint t = lights[mid].tri;
+        if (t == tri) {
+            index = mid;
+            return true;
+        }
+        if (t < tri) {
+            lo = mid + 1u;
+        } else {
+            hi = mid;
+        }
+    }
+    return false;
+}
+
+// running_sum_pmf: pick_running_sum's pmf for a bin of this width.
+float running_sum_pmf(float width, float total) {
+    return (total > 0.0 && !isinf(total)) ? width / total : 0.0;
+}
+
+// LightList::pmf: the probability that lights_pick at p returns light i.
+float lights_pmf(uint mode, vec3 p, uint i) {
+    uint n = params.light_count;
+    if (mode == PICK_UNIFORM) {
+        return 1.0 / float(n);
+    }
+    if (mode == PICK_POWER) {
+        return light_pmf[i];
+    }
+    float total = 0.0;
+    float width = 0.0;
+    if (params.cluster_count == 0u) {
+        for (uint k = 0u; k < n; k++) {
+            float before = total;
+            total += light_potential(lights[k], p);
+            if (k == i) {
+                width = total - before;
+            }
+        }
+        return running_sum_pmf(width, total);
+    }
+    uint slot = lights[i].slot;
+    bool found = false;
+    for (uint k = 0u; k < params.cluster_count; k++) {
+        float before = total;
+        vec3 d = clusters[k].center - p;
+        total += clusters[k].power / max(max(dot(d, d), clusters[k].radius2), 1e-30);
+        if (slot >= clusters[k].first && slot < clusters[k].first + clusters[k].count) {
+            width = total - before;
+            found = true;
+        }
+    }
+    return found ? running_sum_pmf(width, total) * cluster_pmf[slot] : 0.0;
+}
+
 // A uniform point on light i and its barycentrics.
 vec3 lights_sample_point(uint i, float u, float v, out vec2 b) {
     Light l = lights[i];

@@ -30,4 +30,17 @@ vec2 uniform_triangle(float u, float v) {
     return u + v > 1.0 ? vec2(1.0 - u, 1.0 - v) : vec2(u, v);
 }
 
+// power_heuristic: the MIS weight f²/(f² + g²), as 1/(1 + (g/f)²); 0.5 where
+// the two cannot be told apart. Never a division by zero.
+float power_heuristic(float pdf_f, float pdf_g) {
+    if (!(pdf_f > 0.0)) {
+        return pdf_g > 0.0 ? 0.0 : 0.5;
+    }
+    float r = pdf_g / pdf_f;
+    if (isnan(r)) {
+        return 0.5;
+    }
+    return 1.0 / (1.0 + r * r);
+}
+
 #endif

@@ -76,6 +76,7 @@ pub mod binding {
 /// `GpuParams::estimator`.
 pub const ESTIMATOR_NAIVE: u32 = 0;
 pub const ESTIMATOR_NEE: u32 = 1;
+pub const ESTIMATOR_MIS: u32 = 2;
 pub const SAMPLER_INDEPENDENT: u32 = crate::sampling::Sampler::Independent.gpu_id();
 pub const SAMPLER_SOBOL: u32 = crate::sampling::Sampler::Sobol.gpu_id();
 /// `GpuParams::light_pick`.
@@ -175,7 +176,8 @@ pub struct GpuLight {
     pub normal: [f32; 3],
     pub luminance: f32,
     pub centroid_pos: [f32; 3],
-    pub _pad: u32,
+    /// [`crate::lights::Light::slot`]: its entry in `CLUSTER_ORDER`/`CLUSTER_PMF`.
+    pub slot: u32,
 }
 
 /// [`crate::geometry::TriErrors`], read in GLSL as one `vec4` (scale, inv_height).
@@ -296,7 +298,8 @@ assert_layout!(
     area = 44,
     normal = 48,
     luminance = 60,
-    centroid_pos = 64
+    centroid_pos = 64,
+    slot = 76
 );
 assert_layout!(GpuRay, 32, origin = 0, t_max = 12, dir = 16, any_hit = 28);
 assert_layout!(GpuHit, 16, t = 0, tri = 4, b1 = 8, b2 = 12);
@@ -380,7 +383,8 @@ pub const LAYOUTS: &[Layout] = &[
         area,
         normal,
         luminance,
-        centroid_pos
+        centroid_pos,
+        slot
     ),
     layout!("Cluster", GpuCluster, center, radius2, power, first, count, cdf_offset),
     layout!("CastRay", GpuRay, origin, t_max, dir, any_hit),
@@ -435,6 +439,7 @@ pub fn glsl_defines() -> Vec<(String, String)> {
         ("OFFSET_GAMMA_N", crate::geometry::intersect::OFFSET_GAMMA_N),
         ("ESTIMATOR_NAIVE", ESTIMATOR_NAIVE),
         ("ESTIMATOR_NEE", ESTIMATOR_NEE),
+        ("ESTIMATOR_MIS", ESTIMATOR_MIS),
         ("SAMPLER_INDEPENDENT", SAMPLER_INDEPENDENT),
         ("SAMPLER_SOBOL", SAMPLER_SOBOL),
         ("PICK_UNIFORM", PICK_UNIFORM),

@@ -41,6 +41,8 @@ pub struct Light {
     pub luminance: f32,
     pub centroid: Vec3,
     pub power: f32,
+    /// Position in [`LightList::cluster_order`] (`u32::MAX` without clusters).
+    pub slot: u32,
 }
 
 #[derive(Clone, Debug)]
@@ -90,6 +92,16 @@ fn pick_running_sum(sums: &[f32], u: f32) -> Option<(usize, f32, f32)> {
         0.0
     };
     Some((i, width / total, rescaled))
+}
+
+/// The pmf [`pick_running_sum`] returns for a bin of `width` in a running sum
+/// that ends at `total` (zero where it picks nothing).
+fn running_sum_pmf(width: f32, total: f32) -> f32 {
+    if total > 0.0 && total.is_finite() {
+        width / total
+    } else {
+        0.0
+    }
 }
 
 /// The least weight of a textured light, relative to its texture's mean.
@@ -312,6 +324,7 @@ impl LightList {
                 luminance: lum,
                 centroid: (p0 + p1 + p2) / 3.0,
                 power: std::f32::consts::PI * lum * area * sides,
+                slot: u32::MAX,
             });
         }
         let power_dist = Distribution1D::new(&lights.iter().map(|l| l.power).collect::<Vec<_>>());
@@ -403,6 +416,9 @@ impl LightList {
                 dist,
             });
         }
+        for (slot, &i) in order.iter().enumerate() {
+            self.lights[i as usize].slot = slot as u32;
+        }
         self.cluster_order = order;
     }
 
@@ -475,6 +491,52 @@ impl LightList {
         let (j, pj, _) = c.dist.sample_discrete(u2);
         let light = self.cluster_order[(c.first as usize) + j] as usize;
         Some((light, pk * pj))
+    }
+
+    /// The light made of triangle `tri`, if it is one (lights are in triangle
+    /// order; an emissive triangle with no area is not a light).
+    pub fn light_of_tri(&self, tri: u32) -> Option<usize> {
+        self.lights.binary_search_by_key(&tri, |l| l.tri).ok()
+    }
+
+    /// The probability that [`LightList::pick`] at `p` returns light `i`
+    /// (the pmf it returns with `i`, bit for bit; zero where it cannot pick `i`).
+    /// MIS needs it for lights that a bounce ray hit.
+    #[inline]
+    pub fn pmf(&self, mode: LightPick, p: Vec3, i: usize) -> f32 {
+        let n = self.lights.len();
+        match mode {
+            LightPick::Uniform => 1.0 / n as f32,
+            LightPick::Power => self.power_dist.as_ref().map_or(0.0, |d| d.pmf(i)),
+            LightPick::Contribution if self.clusters.is_empty() => {
+                let mut total = 0.0f32;
+                let mut width = 0.0f32;
+                for (k, l) in self.lights.iter().enumerate() {
+                    let before = total;
+                    total += Self::potential(l, p);
+                    if k == i {
+                        width = total - before;
+                    }
+                }
+                running_sum_pmf(width, total)
+            }
+            LightPick::Contribution => {
+                let slot = self.lights[i].slot;
+                let mut total = 0.0f32;
+                let mut found = None;
+                for c in &self.clusters {
+                    let before = total;
+                    let d2 = (c.center - p).length_squared();
+                    total += c.power / d2.max(c.radius2).max(1e-30);
+                    if (c.first..c.first + c.count).contains(&slot) {
+                        found = Some((c, total - before));
+                    }
+                }
+                found.map_or(0.0, |(c, width)| {
+                    running_sum_pmf(width, total) * c.dist.pmf((slot - c.first) as usize)
+                })
+            }
+        }
     }
 
     /// A uniform point on light `i`: returns the point and its barycentrics `(b1, b2)`.

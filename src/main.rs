@@ -70,7 +70,8 @@ struct RenderArgs {
     /// Longest path in segments: 1 = emitters seen directly, 2 = direct light, ...
     #[arg(long, default_value_t = 64)]
     max_depth: u32,
-    /// naive, nee, or auto: a short pilot picks whichever needs less work to
+    /// naive, nee, mis (NEE and bounces combined by the power heuristic), or
+    /// auto: a short pilot picks naive or nee, whichever needs less work to
     /// the same error for this scene (`--explain` shows its figures).
     #[arg(long, value_enum, default_value_t = EstimatorChoice::Auto)]
     estimator: EstimatorChoice,

@@ -81,6 +81,8 @@ pub enum EstimatorChoice {
     Auto,
     Naive,
     Nee,
+    /// NEE and bounces combined by the power heuristic (never the pilot's choice).
+    Mis,
 }
 
 impl From<Estimator> for EstimatorChoice {
@@ -88,6 +90,7 @@ impl From<Estimator> for EstimatorChoice {
         match e {
             Estimator::Naive => EstimatorChoice::Naive,
             Estimator::Nee => EstimatorChoice::Nee,
+            Estimator::Mis => EstimatorChoice::Mis,
         }
     }
 }
@@ -98,6 +101,7 @@ impl EstimatorChoice {
             EstimatorChoice::Auto => "auto",
             EstimatorChoice::Naive => "naive",
             EstimatorChoice::Nee => "nee",
+            EstimatorChoice::Mis => "mis",
         }
     }
 }
@@ -360,6 +364,7 @@ pub fn choose_estimator_seeded(
     match choice {
         EstimatorChoice::Naive => return (Estimator::Naive, None),
         EstimatorChoice::Nee => return (Estimator::Nee, None),
+        EstimatorChoice::Mis => return (Estimator::Mis, None),
         EstimatorChoice::Auto if ps.lights.is_empty() => {
             return trivial(Estimator::Naive, "no emitters: NEE has no light to sample");
         }

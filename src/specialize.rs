@@ -322,7 +322,8 @@ impl Specialization {
 /// `Ok(reason)` when skip `s` is harmless for this scene and these settings,
 /// `Err(reason)` when the work is needed.
 pub fn applies(s: Skip, f: &FeatureSet, p: &KernelParams) -> Result<String, String> {
-    let nee = p.estimator == Estimator::Nee && f.lights > 0;
+    let nee = p.estimator != Estimator::Naive && f.lights > 0;
+    let mis = p.estimator == Estimator::Mis && f.lights > 0;
     let sky_seen = f.sky && f.closed != Some(true);
     let yes = |c: bool, ok: &str, no: &str| if c { Ok(ok.into()) } else { Err(no.into()) };
     match s {
@@ -333,7 +334,7 @@ pub fn applies(s: Skip, f: &FeatureSet, p: &KernelParams) -> Result<String, Stri
             } else {
                 "--estimator naive"
             },
-            "the scene has emitters and the estimator is NEE",
+            "the scene has emitters and the estimator is NEE or MIS",
         ),
         Skip::LightCdf => yes(
             f.lights == 1,
@@ -362,6 +363,8 @@ pub fn applies(s: Skip, f: &FeatureSet, p: &KernelParams) -> Result<String, Stri
         Skip::HitEmission => {
             if f.lights == 0 {
                 Ok("no emitters".into())
+            } else if mis {
+                Err("MIS counts emitters where bounces hit them".into())
             } else if nee && !f.emitters_in_view {
                 Ok("NEE, and no emitter faces the camera's view".into())
             } else if nee {
@@ -373,9 +376,9 @@ pub fn applies(s: Skip, f: &FeatureSet, p: &KernelParams) -> Result<String, Stri
         Skip::ShadowCull => yes(nee, "NEE traces shadow rays", "no shadow rays are traced"),
         Skip::ZeroThroughput => Ok("always harmless".into()),
         Skip::LastBounce => yes(
-            nee && !sky_seen,
+            nee && !mis && !sky_seen,
             "NEE, and no sky can be seen",
-            if nee {
+            if nee && !mis {
                 "a sky can be seen"
             } else {
                 "the last hit's emission counts"

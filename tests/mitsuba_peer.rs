@@ -20,6 +20,7 @@
 mod common;
 
 use hemi::bench::mitsuba::{self, ExportOptions, MitsubaPeer};
+use hemi::pilot::EstimatorChoice;
 use hemi::render::{render, NoProgress, PreparedScene, RenderSettings};
 use statrs::distribution::{ContinuousCDF, StudentsT};
 use std::io::Write;
@@ -109,7 +110,13 @@ fn welch_min_p(a: &Estimate, b: &Estimate) -> (f64, usize, f64) {
     (min_p, worst, thr)
 }
 
-fn hemi_estimate(ps: &PreparedScene, sky: Option<[f32; 3]>, max_depth: u32, spp: u32) -> Estimate {
+fn hemi_estimate(
+    ps: &PreparedScene,
+    sky: Option<[f32; 3]>,
+    max_depth: u32,
+    spp: u32,
+    estimator: EstimatorChoice,
+) -> Estimate {
     let s = RenderSettings {
         width: SIZE,
         height: SIZE,
@@ -117,6 +124,7 @@ fn hemi_estimate(ps: &PreparedScene, sky: Option<[f32; 3]>, max_depth: u32, spp:
         seed: 11,
         max_depth,
         sky,
+        estimator,
         ..RenderSettings::default()
     };
     let (acc, _) = render(ps, &s, &mut NoProgress).unwrap();
@@ -136,8 +144,8 @@ fn hemi_estimate(ps: &PreparedScene, sky: Option<[f32; 3]>, max_depth: u32, spp:
 }
 
 /// `spec` (`builtin:NAME` or a path under the sample models) under `sky`
-/// (`None`: hemi's default rule), hemi at `hemi_spp`.
-fn compare(spec: &str, sky: Option<[f32; 3]>, hemi_spp: u32) {
+/// (`None`: hemi's default rule), hemi at `hemi_spp` with `estimator`.
+fn compare(spec: &str, sky: Option<[f32; 3]>, hemi_spp: u32, estimator: EstimatorChoice) {
     if std::env::var("HEMI_MITSUBA_TEST").as_deref() != Ok("1") {
         say(&format!(
             "SKIPPED: hemi vs Mitsuba 3 on {spec}: takes minutes; run `make test-mitsuba` (or set HEMI_MITSUBA_TEST=1)"
@@ -199,7 +207,7 @@ fn compare(spec: &str, sky: Option<[f32; 3]>, hemi_spp: u32) {
             .collect(),
         dof: k - 1.0,
     };
-    let hemi = hemi_estimate(&ps, sky, settings.max_depth, hemi_spp);
+    let hemi = hemi_estimate(&ps, sky, settings.max_depth, hemi_spp, estimator);
 
     let (p_px, worst, thr_px) = welch_min_p(&hemi, &mitsuba);
     let (hb, mb) = (
@@ -210,10 +218,11 @@ fn compare(spec: &str, sky: Option<[f32; 3]>, hemi_spp: u32) {
     let (hw, mw) = (hemi.whole(), mitsuba.whole());
     let (p_mean, _, _) = welch_min_p(&hw, &mw);
     say(&format!(
-        "hemi vs Mitsuba 3 on {spec} ({SIZE}x{SIZE}, hemi {hemi_spp} spp, Mitsuba {PASSES}x{PASS_SPP} spp): \
+        "hemi vs Mitsuba 3 on {spec} ({SIZE}x{SIZE}, hemi {} {hemi_spp} spp, Mitsuba {PASSES}x{PASS_SPP} spp): \
          image mean {:.5} ± {:.5} vs {:.5} ± {:.5} (p = {p_mean:.3}); \
          min pixel p = {p_px:.2e} (threshold {thr_px:.2e}, pixel {}); \
          min {BLOCK}x{BLOCK}-block p = {p_blk:.2e} (threshold {thr_blk:.2e})",
+        estimator.name(),
         hw.mean[0],
         hw.var[0].sqrt(),
         mw.mean[0],
@@ -248,7 +257,7 @@ fn compare(spec: &str, sky: Option<[f32; 3]>, hemi_spp: u32) {
     );
 
     // Negative control: direct light only must be told apart.
-    let direct = hemi_estimate(&ps, sky, 2, 256);
+    let direct = hemi_estimate(&ps, sky, 2, 256, estimator);
     let (p_dir, _, thr) = welch_min_p(
         &direct.blocks(SIZE, SIZE, BLOCK),
         &mitsuba.blocks(SIZE, SIZE, BLOCK),
@@ -264,7 +273,7 @@ fn compare(spec: &str, sky: Option<[f32; 3]>, hemi_spp: u32) {
 
 #[test]
 fn cornell_box_agrees_with_mitsuba() {
-    compare("builtin:cornell", None, 4096);
+    compare("builtin:cornell", None, 4096, EstimatorChoice::Auto);
 }
 
 /// A textured model under a sky, 0.1 units across: before the export scaled
@@ -272,17 +281,26 @@ fn cornell_box_agrees_with_mitsuba() {
 /// leaked light through its creases and its image mean came out 0.2 % high.
 #[test]
 fn toycar_under_a_sky_agrees_with_mitsuba() {
-    compare("ToyCar/glTF/ToyCar.gltf", Some([1.0; 3]), 4096);
+    compare(
+        "ToyCar/glTF/ToyCar.gltf",
+        Some([1.0; 3]),
+        4096,
+        EstimatorChoice::Auto,
+    );
 }
 
-/// More samples on hemi's side here: the double-sided panel hangs 1.2 mm in
-/// front of the back wall and lights it through the gap, where hemi's NEE
-/// (no MIS) has a heavy `1/d²` tail. At 4096 spp its pixel means along the
-/// panel's edges are still skewed enough to fail a z-test (seed 11: min
-/// p = 1.6e-7 against a threshold of 8.2e-7, hemi low, as a heavy tail's
-/// typical sample mean is; other seeds agree there), so the normal
-/// approximation needs more samples; see BENCHMARKS.md.
+/// hemi with MIS here: the double-sided panel hangs 1.2 mm in front of the
+/// back wall and lights it through the gap, where NEE alone has a heavy
+/// `1/d²` tail. Its sample variance then understates the spread of its pixel
+/// and block means, so a z-test against it fails at random (4 runs of 6 at
+/// 16,384 spp; BENCHMARKS.md); with MIS the bounces take those paths over and
+/// the variance is finite and well estimated, as it is on Mitsuba's side.
 #[test]
 fn cornell_multilight_agrees_with_mitsuba() {
-    compare("builtin:cornell-multilight", None, 16384);
+    compare(
+        "builtin:cornell-multilight",
+        None,
+        4096,
+        EstimatorChoice::Mis,
+    );
 }

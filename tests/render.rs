@@ -26,11 +26,14 @@ fn settings(w: u32, h: u32, spp: u32, seed: u32) -> RenderSettings {
     }
 }
 
-const CONFIGS: [(Estimator, LightPick); 4] = [
+const CONFIGS: [(Estimator, LightPick); 7] = [
     (Estimator::Naive, LightPick::Power),
     (Estimator::Nee, LightPick::Uniform),
     (Estimator::Nee, LightPick::Power),
     (Estimator::Nee, LightPick::Contribution),
+    (Estimator::Mis, LightPick::Uniform),
+    (Estimator::Mis, LightPick::Power),
+    (Estimator::Mis, LightPick::Contribution),
 ];
 
 #[test]
@@ -70,7 +73,7 @@ fn max_depth_counts_path_segments() {
     let ps = prepared(builtin::furnace(a as f32, 1.0));
     for depth in [1u32, 2, 3, 5] {
         let expected: f64 = (0..depth).map(|k| a.powi(k as i32)).sum();
-        for (estimator, light_pick) in [CONFIGS[0], CONFIGS[2]] {
+        for (estimator, light_pick) in [CONFIGS[0], CONFIGS[2], CONFIGS[6]] {
             let s = RenderSettings {
                 estimator: estimator.into(),
                 light_pick,
@@ -95,8 +98,8 @@ fn max_depth_counts_path_segments() {
 
 #[test]
 fn all_estimators_agree_on_the_multilight_box() {
-    // Naive, and NEE with every light-pick strategy, are all unbiased: their
-    // image means agree pairwise with a high-spp NEE reference.
+    // Naive, and NEE and MIS with every light-pick strategy, are all unbiased:
+    // their image means agree pairwise with a high-spp NEE reference.
     let ps = prepared(builtin::cornell_multilight());
     let reference = render_acc(
         &ps,
@@ -130,6 +133,64 @@ fn all_estimators_agree_on_the_multilight_box() {
             z.abs() < Z_MAX,
             "{estimator:?}/{light_pick:?} disagrees with the reference: z = {z}"
         );
+    }
+}
+
+#[test]
+fn mis_caps_every_sample_where_nee_alone_has_a_heavy_tail() {
+    // The power heuristic caps a light sample: (ρ/π)·Le·cosθ·w/p_light =
+    // (ρ/π)·Le·cosθ·p_light/(p_light² + p_bounce²) ≤ ρ·Le/2 (at p_light =
+    // p_bounce = cosθ/π), and an emitter hit by a bounce adds ρ·Le·w ≤ ρ·Le.
+    // With β ≤ 1 (albedo ≤ 1; roulette rescales the largest channel to 1) a
+    // path of D segments is at most Le_max·(1 + 1.5·(D − 1)) in every channel.
+    // NEE alone has no cap: a light point d away weighs 1/d². The multi-light
+    // box's double-sided panel (the only light left on here) hangs 1.2 mm in
+    // front of the back wall and lights it through the gap; these pixels see
+    // the wall around the panel's edges.
+    let mut scene = builtin::cornell_multilight();
+    for m in &mut scene.materials {
+        if m.name != "panel" {
+            m.emission = [0.0; 3];
+        }
+    }
+    let ps = prepared(scene);
+    assert_eq!(ps.lights.len(), 2, "the panel's two triangles");
+    let le_max = ps
+        .scene
+        .materials
+        .iter()
+        .flat_map(|m| m.emission)
+        .fold(0f32, f32::max);
+    let depth = 2u32;
+    let bound = le_max * (1.0 + 1.5 * (depth - 1) as f32);
+    for estimator in [Estimator::Mis, Estimator::Nee] {
+        let s = RenderSettings {
+            estimator: estimator.into(),
+            max_depth: depth,
+            ..settings(64, 64, 1024, 7)
+        };
+        let mut kp = hemi::render::kernel_params(&ps, &s);
+        kp.spec = hemi::specialize::Specialization::for_scene(&ps, &kp, s.skips);
+        let mut counts = hemi::cpu::kernel::RayCounts::default();
+        let mut largest = 0f32;
+        for sample in 0..s.spp {
+            for y in 12..28 {
+                for x in 36..56 {
+                    let v = hemi::cpu::kernel::trace_path(&ps, &kp, x, y, sample, &mut counts);
+                    largest = largest.max(v.max_element());
+                }
+            }
+        }
+        println!("{estimator:?}: largest sample {largest:.1} (cap {bound})");
+        if estimator == Estimator::Mis {
+            assert!(
+                largest <= bound * (1.0 + 1e-4),
+                "MIS sample {largest} > {bound}"
+            );
+        } else {
+            // The control: the test can tell the two apart.
+            assert!(largest > 10.0 * bound, "NEE's largest sample {largest}");
+        }
     }
 }
 

@@ -9,7 +9,8 @@ use glam::Vec3;
 use hemi::lights::{LightList, LightPick};
 use hemi::sampling::rng::{rand_f32, SeqRng};
 use hemi::sampling::{
-    cosine_hemisphere, cosine_hemisphere_pdf, frame_from_normal, uniform_triangle, Distribution1D,
+    cosine_hemisphere, cosine_hemisphere_pdf, frame_from_normal, power_heuristic, uniform_triangle,
+    Distribution1D,
 };
 use hemi::sampling::{Rng, Sampler};
 use std::f64::consts::PI;
@@ -244,6 +245,8 @@ fn light_pick_frequencies_match_their_pmf() {
                             (pmf[i] - q as f64).abs() < 1e-5,
                             "pmf of light {i} varies with u"
                         );
+                        // MIS re-evaluates the pick's probability for a light a bounce hit.
+                        assert_eq!(lights.pmf(mode, p, i), q, "{mode:?}: pmf of light {i}");
                     }
                     None => none += 1,
                 }
@@ -254,6 +257,10 @@ fn light_pick_frequencies_match_their_pmf() {
                 (total - 1.0).abs() < 1e-3,
                 "{mode:?}: picked pmfs sum to {total}"
             );
+            let all: f64 = (0..lights.len())
+                .map(|i| lights.pmf(mode, p, i) as f64)
+                .sum();
+            assert!((all - 1.0).abs() < 1e-5, "{mode:?}: pmf sums to {all}");
             let (stat, df, pv) = chi2_test(&counts, &pmf);
             println!("{mode:?} at {p:?}: chi2 = {stat:.1}, df = {df}, p = {pv:.3}");
             assert!(pv > P_MIN, "{mode:?} frequencies disagree with pmf");
@@ -296,8 +303,18 @@ fn clustered_contribution_pick_keeps_every_light_reachable() {
             .unwrap();
         counts[i] += 1;
         pmf[i] = q as f64;
+        assert_eq!(lights.pmf(LightPick::Contribution, p, i), q, "light {i}");
     }
     assert!(counts.iter().all(|&c| c > 0), "some light was never picked");
+    let all: f64 = (0..200)
+        .map(|i| lights.pmf(LightPick::Contribution, p, i) as f64)
+        .sum();
+    assert!((all - 1.0).abs() < 1e-5, "clustered pmf sums to {all}");
+    for (i, l) in lights.lights.iter().enumerate() {
+        assert_eq!(lights.light_of_tri(l.tri), Some(i));
+    }
+    // The furnace's own walls emit nothing here: not lights.
+    assert_eq!(lights.light_of_tri(0), None);
     let (stat, df, pv) = chi2_test(&counts, &pmf);
     println!("clustered: chi2 = {stat:.1}, df = {df}, p = {pv:.3}");
     assert!(pv > P_MIN);
@@ -482,4 +499,34 @@ fn cached_pixel_seeds_give_the_same_values() {
             }
         }
     }
+}
+
+#[test]
+fn power_heuristic_weights_of_two_strategies_sum_to_one() {
+    // MIS is unbiased only if the two weights of every sample sum to one,
+    // including where a pdf is zero, tiny, huge or infinite.
+    let mut rng = SeqRng::new(12, 1);
+    let mut pdfs = vec![
+        0.0f32,
+        f32::MIN_POSITIVE,
+        1e-30,
+        1e30,
+        f32::MAX,
+        f32::INFINITY,
+    ];
+    pdfs.extend((0..200).map(|_| (rng.next_f32() * 80.0 - 40.0).exp2()));
+    for &a in &pdfs {
+        for &b in &pdfs {
+            let (wa, wb) = (power_heuristic(a, b), power_heuristic(b, a));
+            assert!((0.0..=1.0).contains(&wa), "w({a}, {b}) = {wa}");
+            assert!(
+                (wa + wb - 1.0).abs() < 1e-6,
+                "w({a}, {b}) + w({b}, {a}) = {}",
+                wa + wb
+            );
+        }
+    }
+    assert_eq!(power_heuristic(1.0, 0.0), 1.0);
+    assert_eq!(power_heuristic(0.0, 1.0), 0.0);
+    assert_eq!(power_heuristic(3.0, 1.0), 0.9);
 }

@@ -237,6 +237,17 @@ fn every_skip_at_once_keeps_the_answer() {
         SkipSet::ALL,
         &[Skip::LightCdf, Skip::ShadowCull, Skip::LastBounce],
     );
+    let (scene, s) = case(Skip::LightCdf);
+    check(
+        "all, one light, MIS",
+        scene,
+        RenderSettings {
+            estimator: Estimator::Mis.into(),
+            ..s
+        },
+        SkipSet::ALL,
+        &[Skip::LightCdf, Skip::ShadowCull],
+    );
 }
 
 /// The analysis itself: what it finds on scenes whose answer is known.
@@ -271,6 +282,18 @@ fn analysis_finds_what_scenes_use() {
     assert!(!f.emitters_in_view);
     assert!(applies(Skip::HitEmission, &f, &kp).is_err());
     assert!(applies(Skip::Nee, &f, &kp).is_ok());
+    // MIS traces shadow rays and also counts emitters that bounces hit, up to
+    // the last segment: the hit-emission and last-bounce skips would bias it.
+    let mis = RenderSettings {
+        estimator: Estimator::Mis.into(),
+        ..s.clone()
+    };
+    for skip in [Skip::HitEmission, Skip::LastBounce] {
+        let (f, kp) = analyse(case(skip).0, &mis);
+        assert!(applies(skip, &f, &kp).is_err(), "{} under MIS", skip.name());
+        assert!(applies(Skip::Nee, &f, &kp).is_err());
+        assert!(applies(Skip::ShadowCull, &f, &kp).is_ok());
+    }
     // Sample models: textures and varying vertex colours are found.
     let load = |rel: &str| {
         let path = common::gltf::sample(rel);

@@ -452,6 +452,25 @@ fn per_sample_radiance_matches_the_cpu() {
                     ..settings(32, 32, 1, 5)
                 },
             ),
+            (
+                "cornell-multilight mis contribution",
+                prepared(builtin::cornell_multilight()),
+                RenderSettings {
+                    estimator: Estimator::Mis.into(),
+                    light_pick: LightPick::Contribution,
+                    ..settings(64, 64, 1, 5)
+                },
+            ),
+            (
+                // 60 lights: the clustered pick, and its pmf for lights hit by bounces.
+                "EmissiveStrengthTest mis contribution",
+                load("EmissiveStrengthTest/glTF-Binary/EmissiveStrengthTest.glb"),
+                RenderSettings {
+                    estimator: Estimator::Mis.into(),
+                    light_pick: LightPick::Contribution,
+                    ..settings(48, 32, 1, 5)
+                },
+            ),
         ] {
             let mut r = VulkanRenderer::new(ctx, &ps, false).expect("upload");
             let kp = kernel_params(&ps, &s);
@@ -552,6 +571,14 @@ fn gpu_images_agree_with_cpu_images() {
                 "EmissiveStrengthTest",
                 load("EmissiveStrengthTest/glTF-Binary/EmissiveStrengthTest.glb"),
                 settings(48, 32, 128, 1),
+            ),
+            (
+                "cornell-multilight mis",
+                prepared(builtin::cornell_multilight()),
+                RenderSettings {
+                    estimator: Estimator::Mis.into(),
+                    ..settings(48, 48, 128, 1)
+                },
             ),
             (
                 "TextureSettingsTest",

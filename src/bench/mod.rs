@@ -108,7 +108,7 @@ pub fn configurations(
             for &estimator in estimators {
                 let picks: Vec<Option<LightPick>> = match estimator {
                     EstimatorChoice::Naive => vec![None],
-                    EstimatorChoice::Nee | EstimatorChoice::Auto => {
+                    EstimatorChoice::Nee | EstimatorChoice::Mis | EstimatorChoice::Auto => {
                         picks.iter().copied().map(Some).collect()
                     }
                 };

@@ -7,6 +7,11 @@
 //! cosine-weighted bounce (pdf `cosθ/π`, so the Lambertian weight is the albedo).
 //! Emitters hit by a bounce are not counted again; the camera ray sees them.
 //! With [`Estimator::Naive`] there is no NEE and emitters count wherever hit.
+//! [`Estimator::Mis`] uses both strategies for every path that ends on a
+//! light, each weighted by Veach's power heuristic over the two pdfs in solid
+//! angle (`pick pmf·d²/(A·cosθ_light)` and `cosθ/π`); the weights of one path
+//! sum to one, so it is unbiased, and near a light, where the NEE pdf's `d²`
+//! makes its samples heavy-tailed, the bounce takes over.
 //!
 //! Depth counts path segments, as in Mitsuba: `max_depth = 1` shows only
 //! emitters seen directly, `2` adds direct lighting, and so on. Russian roulette
@@ -22,7 +27,9 @@
 use crate::geometry::{offset_ray_origin, shadow_ray_to, spawn_point, surface_point, Ray};
 use crate::lights::{Light, LightPick};
 use crate::render::PreparedScene;
-use crate::sampling::{cosine_hemisphere, frame_from_normal, Dim, Rng, Sampler};
+use crate::sampling::{
+    cosine_hemisphere, cosine_hemisphere_pdf, frame_from_normal, power_heuristic, Dim, Rng, Sampler,
+};
 use crate::specialize::{Skip, Specialization};
 use glam::{Vec2, Vec3, Vec4Swizzles};
 use std::f32::consts::FRAC_1_PI;
@@ -32,8 +39,12 @@ pub const RR_START_BOUNCE: u32 = 3;
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Estimator {
+    /// Cosine bounces only; emitters count where a path hits them.
     Naive,
+    /// The seed's estimator: NEE at every vertex, emitters hit by a bounce not counted.
     Nee,
+    /// NEE and emitters hit by bounces, combined by the power heuristic.
+    Mis,
 }
 
 /// Everything the kernel needs besides the scene.
@@ -238,15 +249,20 @@ pub fn trace_path_rng<const S: u32>(
     counts.camera += 1;
     let mut beta = Vec3::ONE;
     let mut radiance = Vec3::ZERO;
-    let nee = !skips(S, Skip::Nee) && p.estimator == Estimator::Nee && !ps.lights.is_empty();
+    let nee = !skips(S, Skip::Nee) && p.estimator != Estimator::Naive && !ps.lights.is_empty();
+    let mis = nee && p.estimator == Estimator::Mis;
     let hit_emission = !skips(S, Skip::HitEmission);
     let zero_throughput = p.spec.has(Skip::ZeroThroughput);
-    // With NEE and no sky, a hit after the last vertex adds nothing.
+    // With NEE alone and no sky, a hit after the last vertex adds nothing.
     let last_useful =
-        p.spec.has(Skip::LastBounce) && nee && (skips(S, Skip::Sky) || p.sky.is_none());
+        p.spec.has(Skip::LastBounce) && nee && !mis && (skips(S, Skip::Sky) || p.sky.is_none());
     let mut bounce = 0u32;
     // The triangle the current ray left from (none for the camera ray).
     let mut from_tri = u32::MAX;
+    // The vertex the current ray left from and the pdf of its direction, for
+    // the MIS weight of an emitter it hits.
+    let mut from_p = Vec3::ZERO;
+    let mut pdf_bounce = 0.0f32;
     loop {
         let Some(hit) = ps.bvh.intersect(&ray) else {
             if let Some(sky) = p.sky.filter(|_| !skips(S, Skip::Sky)) {
@@ -267,16 +283,21 @@ pub fn trace_path_rng<const S: u32>(
         let front = ng.dot(ray.dir) < 0.0;
         let mat = &ps.scene.materials[ps.scene.tri_material[tri] as usize];
         let last = bounce + 1 >= p.max_depth;
-        let emits = hit_emission && (bounce == 0 || !nee) && (front || mat.double_sided);
+        let emits = hit_emission && (bounce == 0 || !nee || mis) && (front || mat.double_sided);
         let s = shade::<S>(ps, tri, hit.b1, hit.b2, !last, emits);
-        radiance += beta * s.emission;
+        let [p0, p1, p2] = ps.scene.triangle(tri);
+        let hit_p = surface_point(p0, p1, p2, hit.b1, hit.b2);
+        if mis && bounce > 0 && s.emission != Vec3::ZERO {
+            let w = emitter_hit_weight::<S>(ps, p, hit.tri, from_p, hit_p, ray.dir, pdf_bounce);
+            radiance += beta * s.emission * w;
+        } else {
+            radiance += beta * s.emission;
+        }
         if last || (zero_throughput && s.albedo == Vec3::ZERO) {
             break;
         }
         // Shade on the side the ray arrived from: both faces reflect.
         let n = if front { ng } else { -ng };
-        let [p0, p1, p2] = ps.scene.triangle(tri);
-        let hit_p = surface_point(p0, p1, p2, hit.b1, hit.b2);
         // Rays leave from the hit point kept off the triangle's edges and
         // lifted off its plane by error bounds (no epsilon in t).
         let errors = &ps.tri_errors[tri];
@@ -316,8 +337,43 @@ pub fn trace_path_rng<const S: u32>(
         counts.bounce += 1;
         bounce += 1;
         from_tri = hit.tri;
+        from_p = hit_p;
+        pdf_bounce = cosine_hemisphere_pdf(local.z);
     }
     radiance
+}
+
+/// The MIS weight of the emission of triangle `tri` at `light_p`, hit by a
+/// bounce in unit direction `dir` from `from_p` drawn with `pdf_bounce`: the
+/// power heuristic against the pdf with which [`sample_direct`] at `from_p`
+/// would have drawn the same point (1 where it cannot: an emissive triangle
+/// that is not a light, or a light seen edge-on).
+#[inline]
+pub fn emitter_hit_weight<const S: u32>(
+    ps: &PreparedScene,
+    p: &KernelParams,
+    tri: u32,
+    from_p: Vec3,
+    light_p: Vec3,
+    dir: Vec3,
+    pdf_bounce: f32,
+) -> f32 {
+    let Some(li) = ps.lights.light_of_tri(tri) else {
+        return 1.0;
+    };
+    let light = &ps.lights.lights[li];
+    let cos_l = light.normal.dot(dir).abs();
+    if !(cos_l > 0.0) {
+        return 1.0;
+    }
+    let pick_pmf = if skips(S, Skip::LightCdf) {
+        1.0
+    } else {
+        ps.lights.pmf(p.light_pick, from_p, li)
+    };
+    let d2 = (light_p - from_p).length_squared();
+    let pdf_light = pick_pmf * d2 / (light.area * cos_l);
+    power_heuristic(pdf_bounce, pdf_light)
 }
 
 /// The shadow ray from `origin` to the point at barycentrics `b` of `light`,
@@ -345,8 +401,9 @@ pub fn shadow_ray_to_light(
 }
 
 /// Next-event estimation at a surface point `hit_p` of triangle `tri` (ray
-/// origin `origin`, already offset): returns the unweighted direct radiance
-/// `f·Le·cosθ·cosθ_l·A/(d²·p_pick)` (zero when occluded or facing away).
+/// origin `origin`, already offset): returns the direct radiance
+/// `f·Le·cosθ·cosθ_l·A/(d²·p_pick)` (zero when occluded or facing away),
+/// times its power-heuristic weight under [`Estimator::Mis`].
 #[allow(clippy::too_many_arguments)]
 #[inline]
 pub fn sample_direct<const S: u32>(
@@ -419,5 +476,10 @@ pub fn sample_direct<const S: u32>(
         return Vec3::ZERO;
     }
     let pdf_solid_angle = pick_pmf * d2 / (light.area * cos_l);
-    albedo * FRAC_1_PI * le * (cos_s / pdf_solid_angle)
+    let weight = if p.estimator == Estimator::Mis {
+        power_heuristic(pdf_solid_angle, cosine_hemisphere_pdf(cos_s))
+    } else {
+        1.0
+    };
+    albedo * FRAC_1_PI * le * (cos_s * weight / pdf_solid_angle)
 }

@@ -42,3 +42,20 @@ pub fn uniform_triangle(u: f32, v: f32) -> Vec2 {
         Vec2::new(u, v)
     }
 }
+
+/// Veach's power heuristic (β = 2): the MIS weight `f²/(f² + g²)` of a sample
+/// drawn with pdf `pdf_f` when strategy `g` could also have drawn it. Written
+/// as `1/(1 + (g/f)²)` so that it stays in `[0, 1]` when a pdf overflows the
+/// square or is infinite; `0.5` where the two cannot be told apart (both zero
+/// or both infinite). It never divides by zero (the GPU twin must not).
+#[inline]
+pub fn power_heuristic(pdf_f: f32, pdf_g: f32) -> f32 {
+    if !(pdf_f > 0.0) {
+        return if pdf_g > 0.0 { 0.0 } else { 0.5 };
+    }
+    let r = pdf_g / pdf_f;
+    if r.is_nan() {
+        return 0.5;
+    }
+    1.0 / (1.0 + r * r)
+}

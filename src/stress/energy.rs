@@ -65,12 +65,18 @@ pub fn run(b: &dyn StressBackend, o: &StressOptions) -> CheckReport {
         le: 1.0,
         finite_variance: true,
     });
-    for (le, n_name, v_name) in [
-        (1.0f32, "cluttered cube naive", "cluttered cube nee"),
+    for (le, n_name, v_name, m_name) in [
+        (
+            1.0f32,
+            "cluttered cube naive",
+            "cluttered cube nee",
+            "cluttered cube mis",
+        ),
         (
             1e6,
             "cluttered cube Le=1e6 naive",
             "cluttered cube Le=1e6 nee",
+            "cluttered cube Le=1e6 mis",
         ),
     ] {
         if o.quick && le != 1.0 {
@@ -89,6 +95,15 @@ pub fn run(b: &dyn StressBackend, o: &StressOptions) -> CheckReport {
             estimator: Estimator::Nee,
             le: le as f64,
             finite_variance: false,
+        });
+        // The power heuristic caps every light sample, so MIS has finite
+        // variance where NEE alone does not.
+        configs.push(Config {
+            name: m_name,
+            scene: cluttered_furnace(a, le),
+            estimator: Estimator::Mis,
+            le: le as f64,
+            finite_variance: true,
         });
     }
     let z_crit = sidak_critical_z(ALPHA, configs.len());

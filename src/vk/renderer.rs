@@ -293,7 +293,7 @@ fn light_data(list: &LightList) -> LightData {
             normal: l.normal.to_array(),
             luminance: l.luminance,
             centroid_pos: l.centroid.to_array(),
-            _pad: 0,
+            slot: l.slot,
         })
         .collect();
     let (cdf, pmf) = match &list.power_dist {
@@ -672,6 +672,7 @@ impl VulkanRenderer {
             estimator: match p.estimator {
                 Estimator::Naive => ESTIMATOR_NAIVE,
                 Estimator::Nee => ESTIMATOR_NEE,
+                Estimator::Mis => ESTIMATOR_MIS,
             },
             light_pick: match p.light_pick {
                 LightPick::Uniform => PICK_UNIFORM,
