@@ -9,16 +9,18 @@
 # stratified (hemi's default sobol, Mitsuba's ldsampler). Each run interleaves
 # hemi's configurations and Mitsuba render by render, so all see the same
 # machine load. Outputs: out/bench-{cornell,toycar}-{independent,stratified}/.
-# Usage: bash scripts/bench-mitsuba.sh [cpu|cpu,vulkan]   (default cpu,vulkan;
+# Usage: bash scripts/bench-mitsuba.sh [cpu|cpu,vulkan] [ESTIMATORS]   (default
+# cpu,vulkan and auto; e.g. `auto,mis` adds MIS beside the pilot's choice;
 # installs Mitsuba first if missing)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 BACKENDS=${1:-cpu,vulkan}
+ESTIMATORS=${2:-auto}
 bash scripts/setup-mitsuba.sh >/dev/null
 cargo build --release --quiet --bin hemi
 HEMI=./target/release/hemi
 TOYCAR=../shared/assets/gltf-samples/ToyCar/glTF/ToyCar.gltf
-COMMON=(--width 256 --height 256 --estimator auto --light-pick power --backend "$BACKENDS"
+COMMON=(--width 256 --height 256 --estimator "$ESTIMATORS" --light-pick power --backend "$BACKENDS"
         --accel bvh,rayquery --seeds 2 --spp-max 64 --peer mitsuba)
 set -x
 for pair in "independent independent" "sobol ldsampler"; do
