@@ -347,8 +347,11 @@ pub fn trace_path_rng<const S: u32>(
 /// bounce in unit direction `dir` from `from_p` drawn with `pdf_bounce`: the
 /// power heuristic against the pdf with which [`sample_direct`] at `from_p`
 /// would have drawn the same point (1 where it cannot: an emissive triangle
-/// that is not a light, or a light seen edge-on).
-#[inline]
+/// that is not a light, or a light seen edge-on). Kept out of line: only MIS
+/// calls it, and inlined it grows the path loop of every estimator (callgrind:
+/// NEE's Cornell render +1.5 % instructions, `shadow_ray_to_light` no longer
+/// inlined).
+#[inline(never)]
 pub fn emitter_hit_weight<const S: u32>(
     ps: &PreparedScene,
     p: &KernelParams,
