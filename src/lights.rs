@@ -11,6 +11,10 @@
 //!   contribute keeps a non-zero probability and the estimator stays unbiased.
 //!
 //! All three CDFs are [`Distribution1D`], the same type `integrate` samples.
+//! [`LightList::pmf`] gives the probability [`LightList::pick`] has of
+//! returning a given light at a given point (the same bits it returns with
+//! it), and [`LightList::light_of_tri`] which light a triangle is: MIS needs
+//! both for an emitter that a bounce ray hit.
 
 use crate::sampling::Distribution1D;
 use crate::scene::Scene;
