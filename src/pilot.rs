@@ -12,7 +12,7 @@
 //! render with it would use ([`Specialization::choose`]):
 //! * `rel_variance`: the variance of a [`PILOT_SPP`]-sample pixel estimate,
 //!   relative as in the bench's relMSE (`/(m² + 0.01)`, `m` the median of the
-//!   pixel's pilot estimates, see [`figures`]), averaged over up to
+//!   pixel's pilot estimates, see `figures`), averaged over up to
 //!   [`PILOT_PIXELS`] pixels on a regular grid over the image, whatever the
 //!   render's spp (a choice that changed with spp would mix estimators along
 //!   one convergence curve). Each pixel is rendered twice with two pilot

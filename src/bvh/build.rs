@@ -1,10 +1,10 @@
 //! Binned-SAH BVH construction.
 //!
-//! [`build`] (reached through `Bvh::build` / `Bvh::build_with`) turns a
+//! `build` (reached through `Bvh::build` / `Bvh::build_with`) turns a
 //! triangle list into the flat `nodes` / `tri_order` arrays described in
 //! [`super::node`]:
 //!
-//! 1. One [`PrimRef`] (bounds) and one id per triangle; these are partitioned
+//! 1. One `PrimRef` (bounds) and one id per triangle; these are partitioned
 //!    in place, so every subtree owns a contiguous slice and its leaves index
 //!    a contiguous range of `tri_order` (the ids, in their final order).
 //! 2. At a node of more than [`SMALL`] triangles the centroids are binned into
@@ -16,7 +16,7 @@
 //!    (clearing and sweeping 3 × `bins` buckets) outweighs the triangles
 //!    themselves, the same sweep runs over the centroids sorted along each
 //!    axis instead: every object split, the exact SAH optimum, for less work.
-//!    Such a subtree is sorted once, at its root ([`build_small`]); its
+//!    Such a subtree is sorted once, at its root (`build_small`); its
 //!    nodes split those orders stably instead of sorting again. Large nodes
 //!    bin into two sets of bins (even and odd primitives), so that runs of
 //!    neighbouring triangles in one bin do not serialise on its updates.

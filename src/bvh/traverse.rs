@@ -8,7 +8,7 @@
 //! node every child box is slab-tested; the nearest child hit (by entry
 //! distance) is visited next and the others are pushed, farthest first,
 //! together with their entry distances, so that a pushed subtree is dropped
-//! on pop when a closer hit has been found meanwhile (see [`CULL_MARGIN`] for
+//! on pop when a closer hit has been found meanwhile (see `CULL_MARGIN` for
 //! why the comparison has a few ulps of slack). Shadow rays take the same
 //! order: the nearest child tends to hold the occluder of a ray leaving a
 //! surface. Leaves read their triangles from `Bvh::tris`, which holds the

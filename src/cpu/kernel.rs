@@ -21,7 +21,7 @@
 //!
 //! The kernel is specialised per scene ([`crate::specialize`]): the const
 //! generic `S` of [`trace_path_with`] holds the compiled skips, and
-//! [`path_kernel`] / [`tile_kernel`] pick the monomorphised copy once per
+//! [`path_kernel`] / `cpu::render`'s `TILE_KERNELS` pick the monomorphised copy once per
 //! render. `S = 0` is the general kernel.
 
 use crate::geometry::{offset_ray_origin, shadow_ray_to, spawn_point, surface_point, Ray};

@@ -203,7 +203,7 @@ impl Dim {
 }
 
 /// Pairs whose Sobol seeds a [`PixelSeeds`] holds: the pixel jitter and the
-/// pairs of the first [`CACHED_VERTICES`] vertices.
+/// pairs of the first `CACHED_VERTICES` (5) vertices.
 pub const CACHED_PAIRS: usize = (Dim::at(CACHED_VERTICES, 0) / 2) as usize;
 /// Path vertices whose pairs a [`PixelSeeds`] holds.
 const CACHED_VERTICES: u32 = 5;
