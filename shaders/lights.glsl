@@ -66,6 +66,35 @@ bool pick_running_sum(float sums[MAX_CANDIDATES], uint n, float u,
     return true;
 }
 
+// LightList::contribution_sums: the running sum of the lights' potentials.
+void contribution_sums(vec3 p, out float sums[MAX_CANDIDATES]) {
+    float total = 0.0;
+    for (uint i = 0u; i < params.light_count; i++) {
+        total += light_potential(lights[i], p);
+        sums[i] = total;
+    }
+}
+
+// LightList::cluster_sums: the running sum of the clusters' weights.
+void cluster_sums(vec3 p, out float sums[MAX_CANDIDATES]) {
+    float total = 0.0;
+    for (uint k = 0u; k < params.cluster_count; k++) {
+        vec3 d = clusters[k].center - p;
+        total += clusters[k].power / max(max(dot(d, d), clusters[k].radius2), 1e-30);
+        sums[k] = total;
+    }
+}
+
+// running_sum_pmf: the pmf with which pick_running_sum over sums[0..n] returns bin i.
+float running_sum_pmf(float sums[MAX_CANDIDATES], uint n, uint i) {
+    float total = sums[n - 1u];
+    if (!(total > 0.0) || isinf(total)) {
+        return 0.0;
+    }
+    float prev = i == 0u ? 0.0 : sums[i - 1u];
+    return (sums[i] - prev) / total;
+}
+
 bool lights_pick(uint mode, vec3 p, float u, out uint index, out float pmf) {
     uint n = params.light_count;
     if (n == 0u) {
@@ -82,20 +111,12 @@ bool lights_pick(uint mode, vec3 p, float u, out uint index, out float pmf) {
         return true;
     }
     float sums[MAX_CANDIDATES];
-    float total = 0.0;
     float rescaled;
     if (params.cluster_count == 0u) {
-        for (uint i = 0u; i < n; i++) {
-            total += light_potential(lights[i], p);
-            sums[i] = total;
-        }
+        contribution_sums(p, sums);
         return pick_running_sum(sums, n, u, index, pmf, rescaled);
     }
-    for (uint k = 0u; k < params.cluster_count; k++) {
-        vec3 d = clusters[k].center - p;
-        total += clusters[k].power / max(max(dot(d, d), clusters[k].radius2), 1e-30);
-        sums[k] = total;
-    }
+    cluster_sums(p, sums);
     uint k;
     float pk;
     if (!pick_running_sum(sums, params.cluster_count, u, k, pk, rescaled)) {
@@ -130,11 +151,6 @@ bool light_of_tri(uint tri, out uint index) {
     return false;
 }
 
-// running_sum_pmf: pick_running_sum's pmf for a bin of this width.
-float running_sum_pmf(float width, float total) {
-    return (total > 0.0 && !isinf(total)) ? width / total : 0.0;
-}
-
 // LightList::pmf: the probability that lights_pick at p returns light i.
 float lights_pmf(uint mode, vec3 p, uint i) {
     uint n = params.light_count;
@@ -144,30 +160,19 @@ float lights_pmf(uint mode, vec3 p, uint i) {
     if (mode == PICK_POWER) {
         return light_pmf[i];
     }
-    float total = 0.0;
-    float width = 0.0;
+    float sums[MAX_CANDIDATES];
     if (params.cluster_count == 0u) {
-        for (uint k = 0u; k < n; k++) {
-            float before = total;
-            total += light_potential(lights[k], p);
-            if (k == i) {
-                width = total - before;
-            }
-        }
-        return running_sum_pmf(width, total);
+        contribution_sums(p, sums);
+        return running_sum_pmf(sums, n, i);
     }
     uint slot = lights[i].slot;
-    bool found = false;
     for (uint k = 0u; k < params.cluster_count; k++) {
-        float before = total;
-        vec3 d = clusters[k].center - p;
-        total += clusters[k].power / max(max(dot(d, d), clusters[k].radius2), 1e-30);
         if (slot >= clusters[k].first && slot < clusters[k].first + clusters[k].count) {
-            width = total - before;
-            found = true;
+            cluster_sums(p, sums);
+            return running_sum_pmf(sums, params.cluster_count, k) * cluster_pmf[slot];
         }
     }
-    return found ? running_sum_pmf(width, total) * cluster_pmf[slot] : 0.0;
+    return 0.0;
 }
 
 // A uniform point on light i and its barycentrics.

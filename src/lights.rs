@@ -98,14 +98,15 @@ fn pick_running_sum(sums: &[f32], u: f32) -> Option<(usize, f32, f32)> {
     Some((i, width / total, rescaled))
 }
 
-/// The pmf [`pick_running_sum`] returns for a bin of `width` in a running sum
-/// that ends at `total` (zero where it picks nothing).
-fn running_sum_pmf(width: f32, total: f32) -> f32 {
-    if total > 0.0 && total.is_finite() {
-        width / total
-    } else {
-        0.0
+/// The pmf with which [`pick_running_sum`] over `sums` returns bin `i` (the
+/// same operations; zero where it picks nothing).
+fn running_sum_pmf(sums: &[f32], i: usize) -> f32 {
+    let total = sums[sums.len() - 1];
+    if !(total > 0.0) || !total.is_finite() {
+        return 0.0;
     }
+    let prev = if i == 0 { 0.0 } else { sums[i - 1] };
+    (sums[i] - prev) / total
 }
 
 /// The least weight of a textured light, relative to its texture's mean.
@@ -469,27 +470,39 @@ impl LightList {
         }
     }
 
-    /// One CDF over all (at most [`MAX_CANDIDATES`]) lights, built on the stack.
-    fn pick_by_contribution(&self, p: Vec3, u: f32) -> Option<(usize, f32)> {
-        let mut cdf = [0f32; MAX_CANDIDATES];
+    /// The running sum of the lights' potentials at `p` (at most
+    /// [`MAX_CANDIDATES`] lights), built on the stack: the CDF of `contribution`.
+    fn contribution_sums(&self, p: Vec3) -> [f32; MAX_CANDIDATES] {
+        let mut sums = [0f32; MAX_CANDIDATES];
         let mut total = 0.0f32;
         for (i, l) in self.lights.iter().enumerate() {
             total += Self::potential(l, p);
-            cdf[i] = total;
+            sums[i] = total;
         }
-        let (i, pmf, _) = pick_running_sum(&cdf[..self.lights.len()], u)?;
-        Some((i, pmf))
+        sums
     }
 
-    fn pick_clustered(&self, p: Vec3, u: f32) -> Option<(usize, f32)> {
-        let mut cdf = [0f32; MAX_CANDIDATES];
+    /// The running sum of the clusters' weights `Φ_c / max(d², r²)` at `p`.
+    fn cluster_sums(&self, p: Vec3) -> [f32; MAX_CANDIDATES] {
+        let mut sums = [0f32; MAX_CANDIDATES];
         let mut total = 0.0f32;
         for (k, c) in self.clusters.iter().enumerate() {
             let d2 = (c.center - p).length_squared();
             total += c.power / d2.max(c.radius2).max(1e-30);
-            cdf[k] = total;
+            sums[k] = total;
         }
-        let (k, pk, u2) = pick_running_sum(&cdf[..self.clusters.len()], u)?;
+        sums
+    }
+
+    fn pick_by_contribution(&self, p: Vec3, u: f32) -> Option<(usize, f32)> {
+        let sums = self.contribution_sums(p);
+        let (i, pmf, _) = pick_running_sum(&sums[..self.lights.len()], u)?;
+        Some((i, pmf))
+    }
+
+    fn pick_clustered(&self, p: Vec3, u: f32) -> Option<(usize, f32)> {
+        let sums = self.cluster_sums(p);
+        let (k, pk, u2) = pick_running_sum(&sums[..self.clusters.len()], u)?;
         let c = &self.clusters[k];
         // u, rescaled within the chosen cluster's span, picks the light inside it.
         let (j, pj, _) = c.dist.sample_discrete(u2);
@@ -504,8 +517,9 @@ impl LightList {
     }
 
     /// The probability that [`LightList::pick`] at `p` returns light `i`
-    /// (the pmf it returns with `i`, bit for bit; zero where it cannot pick `i`).
-    /// MIS needs it for lights that a bounce ray hit.
+    /// (the pmf it returns with `i`, bit for bit: the same running sums;
+    /// zero where it cannot pick `i`). MIS needs it for lights that a bounce
+    /// ray hit.
     #[inline]
     pub fn pmf(&self, mode: LightPick, p: Vec3, i: usize) -> f32 {
         let n = self.lights.len();
@@ -513,32 +527,20 @@ impl LightList {
             LightPick::Uniform => 1.0 / n as f32,
             LightPick::Power => self.power_dist.as_ref().map_or(0.0, |d| d.pmf(i)),
             LightPick::Contribution if self.clusters.is_empty() => {
-                let mut total = 0.0f32;
-                let mut width = 0.0f32;
-                for (k, l) in self.lights.iter().enumerate() {
-                    let before = total;
-                    total += Self::potential(l, p);
-                    if k == i {
-                        width = total - before;
-                    }
-                }
-                running_sum_pmf(width, total)
+                running_sum_pmf(&self.contribution_sums(p)[..n], i)
             }
             LightPick::Contribution => {
                 let slot = self.lights[i].slot;
-                let mut total = 0.0f32;
-                let mut found = None;
-                for c in &self.clusters {
-                    let before = total;
-                    let d2 = (c.center - p).length_squared();
-                    total += c.power / d2.max(c.radius2).max(1e-30);
-                    if (c.first..c.first + c.count).contains(&slot) {
-                        found = Some((c, total - before));
-                    }
-                }
-                found.map_or(0.0, |(c, width)| {
-                    running_sum_pmf(width, total) * c.dist.pmf((slot - c.first) as usize)
-                })
+                let Some(k) = self
+                    .clusters
+                    .iter()
+                    .position(|c| (c.first..c.first + c.count).contains(&slot))
+                else {
+                    return 0.0;
+                };
+                let c = &self.clusters[k];
+                let pk = running_sum_pmf(&self.cluster_sums(p)[..self.clusters.len()], k);
+                pk * c.dist.pmf((slot - c.first) as usize)
             }
         }
     }
