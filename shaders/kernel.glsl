@@ -102,6 +102,11 @@ Ray camera_ray(uint x, uint y, Rng rng) {
     return r;
 }
 
+// light_pdf_solid_angle: pick pmf · d²/(A·cosθ_light), for both sides of an MIS weight.
+float light_pdf_solid_angle(float pick_pmf, float d2, Light light, float cos_l) {
+    return pick_pmf * d2 / (light.area * cos_l);
+}
+
 vec3 sample_direct(Rng rng, uint bounce, uint tri, vec3 hit_p, vec3 origin, vec3 n, vec3 albedo,
                    inout RayCounts counts) {
     uint li = 0u;
@@ -158,8 +163,8 @@ vec3 sample_direct(Rng rng, uint bounce, uint tri, vec3 hit_p, vec3 origin, vec3
     if (!(facing && leaves)) {
         return vec3(0.0);
     }
-    float pdf_solid_angle = pick_pmf * d2 / (light.area * cos_l);
-    float weight = params.estimator == ESTIMATOR_MIS ? power_heuristic(pdf_solid_angle, cos_s * FRAC_1_PI) : 1.0;
+    float pdf_solid_angle = light_pdf_solid_angle(pick_pmf, d2, light, cos_l);
+    float weight = params.estimator == ESTIMATOR_MIS ? power_heuristic(pdf_solid_angle, cosine_hemisphere_pdf(cos_s)) : 1.0;
     return albedo * FRAC_1_PI * le * (cos_s * weight / pdf_solid_angle);
 }
 
@@ -178,8 +183,7 @@ float emitter_hit_weight(uint tri, vec3 from_p, vec3 light_p, vec3 dir, float pd
     }
     float pick_pmf = SKIP_LIGHT_CDF ? 1.0 : lights_pmf(params.light_pick, from_p, li);
     vec3 d = light_p - from_p;
-    float pdf_light = pick_pmf * dot(d, d) / (light.area * cos_l);
-    return power_heuristic(pdf_bounce, pdf_light);
+    return power_heuristic(pdf_bounce, light_pdf_solid_angle(pick_pmf, dot(d, d), light, cos_l));
 }
 
 vec3 trace_path(uint x, uint y, uint sample_index, inout RayCounts counts) {
@@ -264,7 +268,7 @@ vec3 trace_path(uint x, uint y, uint sample_index, inout RayCounts counts) {
         bounce++;
         from_tri = tri;
         from_p = hit_p;
-        pdf_bounce = max(local.z, 0.0) * FRAC_1_PI;
+        pdf_bounce = cosine_hemisphere_pdf(local.z);
     }
     return radiance;
 }

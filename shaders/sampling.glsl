@@ -12,6 +12,10 @@ vec3 cosine_hemisphere(float r1, float r2) {
     return vec3(cos(phi) * sin_theta, sin(phi) * sin_theta, sqrt(r2));
 }
 
+float cosine_hemisphere_pdf(float cos_theta) {
+    return max(cos_theta, 0.0) * FRAC_1_PI;
+}
+
 // Orthonormal (t, b) with t × b = n (Duff et al., JCGT 2017).
 void frame_from_normal(vec3 n, out vec3 t, out vec3 b) {
     float sign_z = n.z >= 0.0 ? 1.0 : -1.0;

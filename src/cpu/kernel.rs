@@ -375,8 +375,18 @@ pub fn emitter_hit_weight<const S: u32>(
         ps.lights.pmf(p.light_pick, from_p, li)
     };
     let d2 = (light_p - from_p).length_squared();
-    let pdf_light = pick_pmf * d2 / (light.area * cos_l);
-    power_heuristic(pdf_bounce, pdf_light)
+    power_heuristic(
+        pdf_bounce,
+        light_pdf_solid_angle(pick_pmf, d2, light, cos_l),
+    )
+}
+
+/// The solid-angle pdf with which [`sample_direct`] draws a point of `light`
+/// at squared distance `d2` seen at `cos_l`: `pick pmf · d²/(A·cosθ_light)`.
+/// Both sides of an MIS weight take it from here, so they agree.
+#[inline(always)]
+fn light_pdf_solid_angle(pick_pmf: f32, d2: f32, light: &Light, cos_l: f32) -> f32 {
+    pick_pmf * d2 / (light.area * cos_l)
 }
 
 /// The shadow ray from `origin` to the point at barycentrics `b` of `light`,
@@ -478,7 +488,7 @@ pub fn sample_direct<const S: u32>(
     if !(facing && leaves) {
         return Vec3::ZERO;
     }
-    let pdf_solid_angle = pick_pmf * d2 / (light.area * cos_l);
+    let pdf_solid_angle = light_pdf_solid_angle(pick_pmf, d2, light, cos_l);
     let weight = if p.estimator == Estimator::Mis {
         power_heuristic(pdf_solid_angle, cosine_hemisphere_pdf(cos_s))
     } else {
