@@ -481,15 +481,27 @@ impl BinMap {
     }
 
     /// The bins of `c` along the three axes: `(c − min)·scale` clamped to
-    /// `[0, bins − 1]` before truncating, so the conversion needs no
-    /// saturation (a NaN, from a non-finite coordinate or extent, goes to 0:
-    /// `max` returns its second operand then).
+    /// `[0, bins − 1]` (a NaN, from a non-finite coordinate or extent, goes
+    /// to 0: `max` returns its second operand then), then truncated.
+    ///
+    /// The truncation is done on all three lanes at once with the `2²³`
+    /// trick, since `as` casts one lane at a time with saturation checks (8 %
+    /// of a million-triangle build's instructions, callgrind): adding `2²³`
+    /// rounds a float in `[0, 2²²)` to the nearest integer, kept in the low
+    /// mantissa bits; one less where that rounded up gives the floor, which
+    /// is the truncation of a non-negative value, exactly.
     #[inline(always)]
     fn index(&self, c: Vec3A) -> [usize; 3] {
+        const TWO_23: f32 = 8_388_608.0;
+        let magic = Vec3A::splat(TWO_23);
         let f = ((c - self.min) * self.scale)
             .max(Vec3A::ZERO)
             .min(self.last);
-        f.as_ivec3().to_array().map(|i| i as usize)
+        let nearest = (f + magic) - magic;
+        let floor = nearest - Vec3A::select(nearest.cmpgt(f), Vec3A::ONE, Vec3A::ZERO);
+        (floor + magic)
+            .to_array()
+            .map(|x| (x.to_bits() - TWO_23.to_bits()) as usize)
     }
 
     /// Whether a primitive goes left of the plane before bin `k` on `axis`:
@@ -585,20 +597,20 @@ fn best_binned_split<const N: usize>(
     };
     let extent = bounds.cent.hi - bounds.cent.lo;
     let total = prims.len() as u32;
+    let axis_best = sah_sweep3::<false, N>(
+        nb,
+        |a, k| (&bins.bounds[a][k], bins.count[a][k]),
+        total,
+        bounds.geom.area(),
+        params,
+    );
     let mut best: Option<(usize, usize, f32)> = None;
-    for a in 0..3 {
+    for (a, axis) in axis_best.iter().enumerate() {
         // Skips zero, NaN and infinite extents (no plane can separate those centroids).
         if !(extent[a].is_finite() && extent[a] > 0.0) {
             continue;
         }
-        let sweep = sah_sweep(
-            nb,
-            |k| (&bins.bounds[a][k], bins.count[a][k]),
-            total,
-            bounds.geom.area(),
-            params,
-        );
-        if let Some((k, cost)) = sweep {
+        if let Some((k, cost)) = *axis {
             if best.map_or(true, |(_, _, c)| cost < c) {
                 best = Some((a, k, cost));
             }
@@ -607,48 +619,87 @@ fn best_binned_split<const N: usize>(
     best
 }
 
-/// The SAH sweep over `m` ordered buckets (`bucket(i)`: bounds and count):
-/// the cheapest plane `k` (buckets `< k` left, `1 <= k < m`) with primitives
-/// on both sides, and its cost scaled by the parent's area `area`; ties go
-/// to the lower plane.
+/// The SAH sweep over `m` ordered buckets per axis (`bucket(axis, i)`:
+/// bounds and count): for each axis, the cheapest plane `k` (buckets `< k`
+/// left, `1 <= k < m`) with primitives on both sides, and its cost scaled
+/// by the parent's area `area`; ties go to the lower plane (the first plane
+/// with both sides is taken, then only a strictly cheaper one).
+///
+/// The three axes run in the lanes of one vector ([`areas3`]): the same
+/// costs, bit for bit, as one scalar sweep per axis, for fewer instructions
+/// (callgrind, MetalRough's build: 3.70 G → 3.00 G with the binning's
+/// truncation in [`BinMap::index`]).
+///
+/// `UNIT`: every bucket is one primitive (the object splits of a small
+/// node), so the counts are the plane's index and every plane has both sides.
 #[inline(always)]
-fn sah_sweep<'b>(
+fn sah_sweep3<'b, const UNIT: bool, const CAP: usize>(
     m: usize,
-    bucket: impl Fn(usize) -> (&'b Box3, u32),
+    bucket: impl Fn(usize, usize) -> (&'b Box3, u32),
     total: u32,
     area: f32,
     params: &BuildParams,
-) -> Option<(usize, f32)> {
+) -> [Option<(usize, f32)>; 3] {
+    let counts = |cnt: &[u32; 3]| Vec3A::from_array(cnt.map(|c| c as f32));
     // right_cost[k] = A(buckets k..) · N(buckets k..), zero when empty.
-    let mut right_cost = [0.0f32; MAX_BINS];
-    let mut acc = Box3::EMPTY;
-    let mut cnt = 0u32;
+    // (`CAP >= m`, the callers' bucket capacity: zeroing a larger array was
+    // a measurable part of a small node's sweep.)
+    let mut right_cost = [Vec3A::ZERO; CAP];
+    let mut acc = [Box3::EMPTY; 3];
+    let mut cnt = [0u32; 3];
     for k in (1..m).rev() {
-        let (b, c) = bucket(k);
-        acc.grow(b);
-        cnt += c;
-        right_cost[k] = if cnt == 0 {
-            0.0
+        for a in 0..3 {
+            let (b, c) = bucket(a, k);
+            acc[a].grow(b);
+            cnt[a] += c;
+        }
+        right_cost[k] = if UNIT {
+            areas3(&acc) * (m - k) as f32
         } else {
-            acc.area() * cnt as f32
+            let n = counts(&cnt);
+            Vec3A::select(n.cmpeq(Vec3A::ZERO), Vec3A::ZERO, areas3(&acc) * n)
         };
     }
-    let mut acc = Box3::EMPTY;
-    let mut cnt = 0u32;
-    let mut best: Option<(usize, f32)> = None;
+    let mut acc = [Box3::EMPTY; 3];
+    let mut cnt = [0u32; 3];
+    // Per axis (cost, plane); plane 0 (never a plane) while none is found.
+    let mut best = [(f32::NAN, 0usize); 3];
     for (k, &right) in right_cost.iter().enumerate().take(m).skip(1) {
-        let (b, c) = bucket(k - 1);
-        acc.grow(b);
-        cnt += c;
-        if cnt == 0 || cnt == total {
-            continue;
+        for a in 0..3 {
+            let (b, c) = bucket(a, k - 1);
+            acc[a].grow(b);
+            cnt[a] += c;
         }
-        let cost = params.c_trav * area + params.c_isect * (acc.area() * cnt as f32 + right);
-        if best.map_or(true, |(_, c)| cost < c) {
-            best = Some((k, cost));
+        let left = if UNIT {
+            areas3(&acc) * k as f32
+        } else {
+            areas3(&acc) * counts(&cnt)
+        };
+        let cost = (params.c_trav * area) + params.c_isect * (left + right);
+        for ((best, c), n) in best.iter_mut().zip(cost.to_array()).zip(cnt) {
+            if !UNIT && (n == 0 || n == total) {
+                continue;
+            }
+            let first = if UNIT { k == 1 } else { best.1 == 0 };
+            if first || c < best.0 {
+                *best = (c, k);
+            }
         }
     }
-    best
+    best.map(|(cost, k)| (k > 0).then_some((k, cost)))
+}
+
+/// [`Box3::area`] of three boxes, one per lane: the same emptiness test and
+/// the same products summed in the same order, so the same bits.
+#[inline(always)]
+fn areas3(b: &[Box3; 3]) -> Vec3A {
+    let lane = |f: fn(&Box3) -> f32| Vec3A::new(f(&b[0]), f(&b[1]), f(&b[2]));
+    let (lo_x, lo_y, lo_z) = (lane(|b| b.lo.x), lane(|b| b.lo.y), lane(|b| b.lo.z));
+    let (hi_x, hi_y, hi_z) = (lane(|b| b.hi.x), lane(|b| b.hi.y), lane(|b| b.hi.z));
+    let empty = lo_x.cmpgt(hi_x) | lo_y.cmpgt(hi_y) | lo_z.cmpgt(hi_z);
+    let (dx, dy, dz) = (hi_x - lo_x, hi_y - lo_y, hi_z - lo_z);
+    let area = 2.0 * (dx * dy + dy * dz + dz * dx);
+    Vec3A::select(empty, Vec3A::ZERO, area)
 }
 
 /// Builds the subtree of at most [`SMALL`] triangles over `part`, its root
@@ -805,15 +856,14 @@ impl Small<'_> {
         let leaf_cost = params.c_isect * m as f32 * area;
         // (cost, axis, k); with only non-finite costs, the x order split in half.
         let mut best = (f32::INFINITY, 0, m / 2);
-        for a in 0..3 {
-            let order = &self.order[a][lo..hi];
-            let sweep = sah_sweep(
-                m,
-                |k| (&self.prims[order[k] as usize], 1),
-                m as u32,
-                area,
-                params,
-            );
+        let sweeps = sah_sweep3::<true, SMALL>(
+            m,
+            |a, k| (&self.prims[self.order[a][lo + k] as usize], 1),
+            m as u32,
+            area,
+            params,
+        );
+        for (a, sweep) in sweeps.into_iter().enumerate() {
             if let Some((k, cost)) = sweep {
                 if cost < best.0 {
                     best = (cost, a, k);
@@ -989,5 +1039,118 @@ mod tests {
             }
         }
         assert!(checked > 100_000);
+        // And the bin is what a saturating cast of the clamped coordinate gives.
+        for bins in [2, 7, 16, 64] {
+            let map = BinMap::new(&cent, bins);
+            for &c in &centroids {
+                let f = ((c - map.min) * map.scale).max(Vec3A::ZERO).min(map.last);
+                assert_eq!(
+                    map.index(c),
+                    f.to_array().map(|x| x as usize),
+                    "centroid {c}"
+                );
+            }
+        }
+    }
+
+    /// The scalar sweep over one axis's buckets that `sah_sweep3` runs three
+    /// at a time (what the builder ran before it).
+    fn scalar_sweep(buckets: &[(Box3, u32)], total: u32, area: f32) -> Option<(usize, f32)> {
+        let params = BuildParams::default();
+        let m = buckets.len();
+        let mut right_cost = vec![0.0f32; m];
+        let (mut acc, mut cnt) = (Box3::EMPTY, 0u32);
+        for k in (1..m).rev() {
+            acc.grow(&buckets[k].0);
+            cnt += buckets[k].1;
+            right_cost[k] = if cnt == 0 {
+                0.0
+            } else {
+                acc.area() * cnt as f32
+            };
+        }
+        let (mut acc, mut cnt) = (Box3::EMPTY, 0u32);
+        let mut best: Option<(usize, f32)> = None;
+        for k in 1..m {
+            acc.grow(&buckets[k - 1].0);
+            cnt += buckets[k - 1].1;
+            if cnt == 0 || cnt == total {
+                continue;
+            }
+            let cost =
+                params.c_trav * area + params.c_isect * (acc.area() * cnt as f32 + right_cost[k]);
+            if best.map_or(true, |(_, c)| cost < c) {
+                best = Some((k, cost));
+            }
+        }
+        best
+    }
+
+    /// `sah_sweep3` returns, per axis, the plane and the cost bits of the
+    /// scalar sweep: on random buckets, with empty ones, repeated boxes
+    /// (ties), boxes so large that areas overflow, and NaN coordinates.
+    #[test]
+    fn three_lane_sweep_is_the_scalar_sweep() {
+        let mut rng = crate::sampling::rng::SeqRng::new(7, 11);
+        let mut compared = 0;
+        for case in 0..3000 {
+            let unit = case % 2 == 0;
+            let m = 2 + case % 15;
+            let scale = match case % 5 {
+                0 => 1e30,
+                1 => 1e-30,
+                _ => 1.0,
+            };
+            let point = |r: &mut crate::sampling::rng::SeqRng| {
+                Vec3A::new(r.next_f32(), r.next_f32(), r.next_f32()) * scale
+            };
+            let mut axes: [Vec<(Box3, u32)>; 3] = Default::default();
+            for buckets in axes.iter_mut() {
+                for k in 0..m {
+                    let roll = rng.next_f32();
+                    let count = if unit {
+                        1
+                    } else {
+                        (rng.next_f32() * 3.0) as u32
+                    };
+                    let b = if !unit && count == 0 {
+                        Box3::EMPTY
+                    } else if roll < 0.1 && k > 0 {
+                        buckets[k - 1].0
+                    } else {
+                        let (p, q) = (point(&mut rng), point(&mut rng));
+                        let mut b = Box3 {
+                            lo: p.min(q),
+                            hi: p.max(q),
+                        };
+                        if roll > 0.98 {
+                            b.hi.y = f32::NAN;
+                        }
+                        b
+                    };
+                    buckets.push((b, count));
+                }
+            }
+            let total = if unit {
+                m as u32
+            } else {
+                axes[0].iter().map(|b| b.1).sum()
+            };
+            let area = 2.0 * scale * scale;
+            let bucket = |a: usize, k: usize| (&axes[a][k].0, axes[a][k].1);
+            let params = BuildParams::default();
+            let got = if unit {
+                sah_sweep3::<true, SMALL>(m, bucket, total, area, &params)
+            } else {
+                sah_sweep3::<false, SMALL>(m, bucket, total, area, &params)
+            };
+            for a in 0..3 {
+                let want = scalar_sweep(&axes[a], total, area);
+                let bits = |r: Option<(usize, f32)>| r.map(|(k, c)| (k, c.to_bits()));
+                assert_eq!(bits(got[a]), bits(want), "case {case}, axis {a}");
+                compared += 1;
+            }
+        }
+        assert_eq!(compared, 9000);
     }
 }
