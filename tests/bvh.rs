@@ -4,7 +4,7 @@
 mod common;
 
 use glam::Vec3;
-use hemi::bvh::{Bvh, Node, C_ISECT, C_TRAV};
+use hemi::bvh::{Bvh, Hit, Node, C_ISECT, C_TRAV};
 use hemi::geometry::{intersect_triangle, Aabb, Ray, RayPrecomp};
 use hemi::sampling::rng::SeqRng;
 
@@ -191,20 +191,33 @@ fn check_against_brute(tris: &[Tri], n_rays: usize, seed: u32) -> usize {
             "ray {k} {ray:?}: occluded"
         );
         assert_eq!(bvh.occluded(ray), want.is_some());
-        // The binary walk (the GPU's) finds the same: the same t and, off
-        // exact ties, the same triangle and barycentrics.
-        let bin = bvh.intersect_binary(ray);
-        assert_eq!(bin.map(|h| h.t), got.map(|h| h.t), "ray {k}: binary walk t");
-        if let (Some(b), Some(g)) = (bin, got) {
-            if b.tri == g.tri {
-                assert_eq!((b.b1, b.b2), (g.b1, g.b2), "ray {k}: binary barycentrics");
+        // The binary walk (the GPU's) and the wide walk (which `intersect`
+        // skips for a tiny scene, testing every triangle: `hemi::bvh::flat`)
+        // find the same: the same t and, off exact ties, the same triangle
+        // and barycentrics.
+        type Walks = (fn(&Bvh, &Ray) -> Option<Hit>, fn(&Bvh, &Ray) -> Option<u32>);
+        let walks: [(&str, Walks); 2] = [
+            ("binary", (Bvh::intersect_binary, Bvh::occluder_binary)),
+            ("wide", (Bvh::intersect_wide, Bvh::occluder_wide)),
+        ];
+        for (name, (closest, any)) in walks {
+            let walked = closest(&bvh, ray);
+            assert_eq!(
+                walked.map(|h| h.t),
+                got.map(|h| h.t),
+                "ray {k}: {name} walk t"
+            );
+            if let (Some(w), Some(g)) = (walked, got) {
+                if w.tri == g.tri {
+                    assert_eq!((w.b1, w.b2), (g.b1, g.b2), "ray {k}: {name} barycentrics");
+                }
             }
+            assert_eq!(
+                any(&bvh, ray).is_some(),
+                want.is_some(),
+                "ray {k}: {name} occluded"
+            );
         }
-        assert_eq!(
-            bvh.occluder_binary(ray).is_some(),
-            want.is_some(),
-            "ray {k}: binary occluded"
-        );
     }
     hits
 }
@@ -398,6 +411,16 @@ fn single_triangle() {
         ..ray
     }));
     assert!(check_against_brute(&tris, 500, 1) > 0);
+}
+
+#[test]
+fn tiny_scenes_test_every_triangle_where_the_build_has_wide_vectors() {
+    use hemi::bvh::flat::{FLAT_MAX, USE_FLAT};
+    for n in [1, 16, FLAT_MAX, FLAT_MAX + 1, 100] {
+        let bvh = Bvh::build(&soup(n, 0.3, 40));
+        assert_eq!(bvh.flat.is_some(), USE_FLAT && n <= FLAT_MAX, "n = {n}");
+    }
+    assert!(Bvh::build(&[]).flat.is_none());
 }
 
 #[test]

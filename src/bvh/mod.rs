@@ -18,6 +18,8 @@
 //! * [`wide`]: the 4-wide [`Node4`] tree the CPU traverses, collapsed from the
 //!   binary one.
 //! * [`traverse`]: closest-hit and any-hit CPU traversal.
+//! * [`flat`]: for scenes of at most [`flat::FLAT_MAX`] triangles, every
+//!   triangle tested 16 lanes at a time instead of the walk.
 //!
 //! `nodes` and `tri_order` are plain arrays meant to be uploaded to the GPU
 //! unchanged (`bytemuck::cast_slice`). An empty scene gives empty arrays
@@ -25,6 +27,7 @@
 //! uploader must bind a dummy buffer and skip traversal in that case.
 
 pub mod build;
+pub mod flat;
 pub mod node;
 pub mod traverse;
 pub mod wide;
@@ -74,6 +77,10 @@ pub struct Bvh {
     tris: std::sync::OnceLock<Vec<[Vec3; 3]>>,
     /// The CPU's 4-wide copy of `nodes` and the triangles ([`wide::collapse`]).
     pub wide: Wide,
+    /// Every triangle in groups of 16, which [`Bvh::intersect`] and
+    /// [`Bvh::occluder`] test instead of walking `wide` when the scene is
+    /// tiny and the build has 256-bit vectors ([`flat::USE_FLAT`]).
+    pub flat: Option<flat::Flat>,
 }
 
 /// Summary numbers of a built BVH (for logs and `--stats` output).
@@ -119,8 +126,11 @@ impl Bvh {
     ) -> Bvh {
         let built = build::build(n, &corners, params);
         let wide = wide::collapse(&built.nodes, &corners, &built.tri_order);
+        let flat = (flat::USE_FLAT && (1..=flat::FLAT_MAX).contains(&n))
+            .then(|| flat::Flat::new(&corners, &built.tri_order));
         Bvh {
             wide,
+            flat,
             nodes: built.nodes,
             tri_order: built.tri_order,
             tris: std::sync::OnceLock::new(),

@@ -2,7 +2,9 @@
 //! [`Bvh::occluder`]) over the 4-wide tree ([`super::wide`]), and the same
 //! over the binary tree ([`Bvh::intersect_binary`], [`Bvh::occluder_binary`]),
 //! the simple twin the wide walk is tested against and the one
-//! `shaders/trace_bvh.glsl` mirrors.
+//! `shaders/trace_bvh.glsl` mirrors. For a tiny scene `intersect` and
+//! `occluder` test every triangle instead ([`super::flat`], where the build
+//! has 256-bit vectors); `intersect_wide` and `occluder_wide` always walk.
 //!
 //! Both walks keep a fixed-size stack (no allocation per ray). At an interior
 //! node every child box is slab-tested; the nearest child hit (by entry
@@ -22,6 +24,7 @@
 //! edge) can the two walks return different ones.
 
 use super::build::DEPTH_LIMIT;
+use super::flat::Flat;
 use super::node::Node;
 use super::wide::{Tri4, GROUP, WIDTH};
 use super::Bvh;
@@ -189,9 +192,19 @@ impl AnyHit {
 }
 
 impl Bvh {
-    /// Closest hit with `0 < t < ray.t_max`, or `None`.
+    /// Closest hit with `0 < t < ray.t_max`, or `None`: every triangle
+    /// tested if the BVH has a [`Flat`] copy, else the wide walk.
     #[inline]
     pub fn intersect(&self, ray: &Ray) -> Option<Hit> {
+        match &self.flat {
+            Some(flat) => self.intersect_flat(flat, ray),
+            None => self.intersect_wide(ray),
+        }
+    }
+
+    /// [`Bvh::intersect`] by the wide walk, whatever the scene's size.
+    #[inline]
+    pub fn intersect_wide(&self, ray: &Ray) -> Option<Hit> {
         let rs = RaySplat::new(&RayPrecomp::new(ray));
         let mut c = Closest::new(ray.t_max);
         self.walk4(&rs, ray.t_max, |g, n| c.leaf4(self, &rs, g, n));
@@ -209,10 +222,38 @@ impl Bvh {
     /// what blocked the ray, for counting self-hits.
     #[inline]
     pub fn occluder(&self, ray: &Ray) -> Option<u32> {
+        match &self.flat {
+            Some(flat) => self.occluder_flat(flat, ray),
+            None => self.occluder_wide(ray),
+        }
+    }
+
+    /// [`Bvh::occluder`] by the wide walk, whatever the scene's size.
+    #[inline]
+    pub fn occluder_wide(&self, ray: &Ray) -> Option<u32> {
         let rs = RaySplat::new(&RayPrecomp::new(ray));
         let mut a = AnyHit::new(ray.t_max);
         self.walk4(&rs, ray.t_max, |g, n| a.leaf4(self, &rs, g, n));
         a.hit(self)
+    }
+
+    /// [`Bvh::intersect`] over `flat`'s groups (a `Flat` of this BVH's `tri_order`).
+    #[inline]
+    pub fn intersect_flat(&self, flat: &Flat, ray: &Ray) -> Option<Hit> {
+        let pre = RayPrecomp::new(ray);
+        flat.closest(&pre, ray.t_max).map(|(pos, t, b1, b2)| Hit {
+            t,
+            tri: self.tri_order[pos],
+            b1,
+            b2,
+        })
+    }
+
+    /// [`Bvh::occluder`] over `flat`'s groups.
+    #[inline]
+    pub fn occluder_flat(&self, flat: &Flat, ray: &Ray) -> Option<u32> {
+        let pre = RayPrecomp::new(ray);
+        flat.any(&pre, ray.t_max).map(|pos| self.tri_order[pos])
     }
 
     /// [`Bvh::intersect`] on the binary nodes, as the GPU traverses them.

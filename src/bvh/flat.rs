@@ -1,0 +1,383 @@
+//! Tiny scenes: every triangle tested in groups of 16 lanes instead of a walk.
+//!
+//! For a scene of a few dozen triangles (the built-in Cornell box has 32) the
+//! 4-wide walk spends more on its control flow than on arithmetic: per ray it
+//! opens about three nodes, sorts the lanes hit, pushes and pops, and
+//! mispredicts several branches, to test some ten triangles. [`Flat`] instead
+//! tests all of them, sixteen per group, in one branch-free loop per group
+//! that the compiler turns into 8- or 16-wide vector instructions, which is
+//! cheaper for scenes of at most [`FLAT_MAX`] triangles (measured in
+//! BENCHMARKS.md) — where the build has 256-bit vectors ([`USE_FLAT`]; the
+//! repository's `.cargo/config.toml` builds for the host CPU). With the
+//! x86-64 baseline's 128-bit SSE the same loop is slower than the walk, so
+//! there [`super::Bvh`] never makes a `Flat`.
+//!
+//! Each lane computes exactly what [`crate::geometry::intersect_triangle`]
+//! computes (the same operations in the same order), and a group with an
+//! edge function of exactly zero in some lane goes to that scalar test, with
+//! its f64 recomputation, as [`crate::geometry::intersect_triangle4`] does.
+//! So `t` and the barycentrics are those of the walk bit for bit; among
+//! triangles at exactly the same `t` the flat test keeps the lowest
+//! position in `tri_order`, where the walk keeps the first it visits.
+
+use crate::geometry::{intersect_triangle, RayPrecomp};
+use glam::Vec3;
+
+/// Triangles per group.
+pub const LANES: usize = 16;
+
+/// The most triangles a scene may have for [`super::Bvh`] to test them all
+/// instead of walking its tree. Measured single-thread (`examples/flat_bench.rs`,
+/// BENCHMARKS.md): up to 32 triangles the flat test costs 0.62–0.94× the
+/// walk on every scene tried (the Cornell box, UV spheres, random soups),
+/// closest and any hit alike; a closed 50-triangle sphere, whose walk
+/// culls its far side, already costs 1.7× for closest hits (random soups
+/// keep gaining up to ~100).
+pub const FLAT_MAX: usize = 32;
+
+/// Whether this build makes [`Flat`]s: with 256-bit vectors a group is two
+/// instructions per operation; with the x86-64 baseline's 128-bit SSE, four,
+/// and the test loses to the walk.
+pub const USE_FLAT: bool = cfg!(target_feature = "avx2");
+
+/// Sixteen triangles in SoA order, `p[vertex][axis][lane]`: lane `i` of
+/// group `g` is the triangle at position `LANES·g + i` of `tri_order`.
+/// Lanes past the last triangle are zero and not in `lanes`; so is a
+/// triangle with two equal corners, which the watertight test never hits
+/// (one edge function is then exactly zero and the other two exact
+/// negatives of each other), and which would otherwise send its lane to
+/// the scalar test on every ray.
+#[derive(Clone, Debug, PartialEq)]
+#[repr(C, align(64))]
+pub struct Tri16 {
+    pub p: [[[f32; LANES]; 3]; 3],
+    /// Bit mask of the lanes tested.
+    pub lanes: u32,
+}
+
+/// Every triangle of a scene, in `tri_order` order, in groups of [`LANES`].
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Flat {
+    pub groups: Vec<Tri16>,
+}
+
+/// A closest hit of [`Flat::closest`]: position in `tri_order`, `t`, `b1`, `b2`.
+pub type FlatHit = (usize, f32, f32, f32);
+
+/// One group's per-lane results.
+struct GroupHits {
+    /// `t` in the lanes hit, `+∞` elsewhere.
+    t: [f32; LANES],
+    b1: [f32; LANES],
+    b2: [f32; LANES],
+    /// Lanes hit with `0 < t < t_max`.
+    mask: u32,
+    /// Lanes tested with an edge function of exactly zero: the scalar test decides them.
+    zero: u32,
+}
+
+impl Flat {
+    /// The groups of the triangles `corners(tri_order[pos])`, `pos` ascending.
+    pub fn new(corners: impl Fn(usize) -> [Vec3; 3], tri_order: &[u32]) -> Flat {
+        let groups = tri_order
+            .chunks(LANES)
+            .map(|ids| {
+                let mut p = [[[0.0f32; LANES]; 3]; 3];
+                let mut lanes = 0;
+                for (lane, &id) in ids.iter().enumerate() {
+                    let c = corners(id as usize);
+                    if c[0] != c[1] && c[1] != c[2] && c[2] != c[0] {
+                        lanes |= 1 << lane;
+                    }
+                    for (v, corner) in c.iter().enumerate() {
+                        for a in 0..3 {
+                            p[v][a][lane] = corner[a];
+                        }
+                    }
+                }
+                Tri16 { p, lanes }
+            })
+            .collect();
+        Flat { groups }
+    }
+
+    /// The hit with the least `t` in `0 < t < t_max` (the lowest position on ties).
+    #[inline]
+    pub fn closest(&self, pre: &RayPrecomp, t_max: f32) -> Option<FlatHit> {
+        let mut best = None;
+        let mut t_max = t_max;
+        for (g, group) in self.groups.iter().enumerate() {
+            let mut h = test16(pre, group, t_max);
+            if h.zero != 0 {
+                h.rescue(pre, group, t_max);
+            }
+            if h.mask != 0 {
+                // The least `t`, the lowest lane on ties.
+                let mut lane = h.mask.trailing_zeros() as usize;
+                let mut rest = h.mask & (h.mask - 1);
+                while rest != 0 {
+                    let l = rest.trailing_zeros() as usize;
+                    rest &= rest - 1;
+                    if h.t[l] < h.t[lane] {
+                        lane = l;
+                    }
+                }
+                t_max = h.t[lane];
+                best = Some((LANES * g + lane, t_max, h.b1[lane], h.b2[lane]));
+            }
+        }
+        best
+    }
+
+    /// The lowest position of a triangle hit with `0 < t < t_max`, if any.
+    #[inline]
+    pub fn any(&self, pre: &RayPrecomp, t_max: f32) -> Option<usize> {
+        for (g, group) in self.groups.iter().enumerate() {
+            let mut h = test16(pre, group, t_max);
+            if h.zero != 0 {
+                h.rescue(pre, group, t_max);
+            }
+            if h.mask != 0 {
+                return Some(LANES * g + h.mask.trailing_zeros() as usize);
+            }
+        }
+        None
+    }
+}
+
+impl GroupHits {
+    /// Replaces the lanes with a zero edge function by the scalar test's answer.
+    #[cold]
+    fn rescue(&mut self, pre: &RayPrecomp, g: &Tri16, t_max: f32) {
+        for lane in lanes_of(self.zero) {
+            let [p0, p1, p2] = corners_of(g, lane);
+            match intersect_triangle(pre, p0, p1, p2, t_max) {
+                Some(s) => {
+                    self.mask |= 1 << lane;
+                    (self.t[lane], self.b1[lane], self.b2[lane]) = (s.t, s.b1, s.b2);
+                }
+                None => self.mask &= !(1 << lane),
+            }
+        }
+    }
+}
+
+fn lanes_of(mask: u32) -> impl Iterator<Item = usize> {
+    (0..LANES).filter(move |l| mask >> l & 1 != 0)
+}
+
+fn corners_of(g: &Tri16, lane: usize) -> [Vec3; 3] {
+    [0, 1, 2].map(|v| Vec3::new(g.p[v][0][lane], g.p[v][1][lane], g.p[v][2][lane]))
+}
+
+/// The watertight test of [`intersect_triangle`] in every lane of `g`, the
+/// same operations in the same order, written lane by lane without branches
+/// so that the compiler vectorises the loop.
+#[inline(always)]
+fn test16(pre: &RayPrecomp, g: &Tri16, t_max: f32) -> GroupHits {
+    let (kx, ky, kz) = (pre.kx, pre.ky, pre.kz);
+    let o = pre.origin.to_array();
+    let (ox, oy, oz) = (o[kx], o[ky], o[kz]);
+    let (sx, sy, sz) = (pre.sx, pre.sy, pre.sz);
+    let p = &g.p;
+    let (p0x, p0y, p0z) = (&p[0][kx], &p[0][ky], &p[0][kz]);
+    let (p1x, p1y, p1z) = (&p[1][kx], &p[1][ky], &p[1][kz]);
+    let (p2x, p2y, p2z) = (&p[2][kx], &p[2][ky], &p[2][kz]);
+    let mut on_edge = [false; LANES];
+    let mut hit = [false; LANES];
+    let mut t = [0.0; LANES];
+    let mut b1 = [0.0; LANES];
+    let mut b2 = [0.0; LANES];
+    for i in 0..LANES {
+        let (az, bz, cz) = (p0z[i] - oz, p1z[i] - oz, p2z[i] - oz);
+        let ax = (p0x[i] - ox) - sx * az;
+        let ay = (p0y[i] - oy) - sy * az;
+        let bx = (p1x[i] - ox) - sx * bz;
+        let by = (p1y[i] - oy) - sy * bz;
+        let cx = (p2x[i] - ox) - sx * cz;
+        let cy = (p2y[i] - oy) - sy * cz;
+        let u = cx * by - cy * bx;
+        let v = ax * cy - ay * cx;
+        let w = bx * ay - by * ax;
+        on_edge[i] = (u == 0.0) | (v == 0.0) | (w == 0.0);
+        let outside = ((u < 0.0) | (v < 0.0) | (w < 0.0)) & ((u > 0.0) | (v > 0.0) | (w > 0.0));
+        let det = u + v + w;
+        let t_scaled = u * (sz * az) + v * (sz * bz) + w * (sz * cz);
+        let range = t_max * det;
+        let behind = ((det < 0.0) & ((t_scaled >= 0.0) | (t_scaled < range)))
+            | ((det > 0.0) & ((t_scaled <= 0.0) | (t_scaled > range)));
+        let inv_det = 1.0 / det;
+        let t_hit = t_scaled * inv_det;
+        let inside = (t_hit > 0.0) & (t_hit < t_max);
+        let is_hit = inside & !(outside | (det == 0.0) | behind);
+        hit[i] = is_hit;
+        t[i] = if is_hit { t_hit } else { f32::INFINITY };
+        b1[i] = v * inv_det;
+        b2[i] = w * inv_det;
+    }
+    // The bit masks are packed after the loop: or-ing shifted bits inside
+    // it keeps the compiler from vectorising it.
+    let (mut mask, mut zero) = (0u32, 0u32);
+    for i in 0..LANES {
+        mask |= (hit[i] as u32) << i;
+        zero |= (on_edge[i] as u32) << i;
+    }
+    let mut h = GroupHits {
+        t,
+        b1,
+        b2,
+        mask,
+        zero,
+    };
+    h.mask &= g.lanes;
+    h.zero &= g.lanes;
+    h
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::Ray;
+    use crate::sampling::rng::SeqRng;
+
+    type Tri = [Vec3; 3];
+
+    fn v3(r: &mut SeqRng) -> Vec3 {
+        Vec3::new(r.next_f32(), r.next_f32(), r.next_f32())
+    }
+
+    /// Random triangles, axis-aligned unit quads sharing edges and vertices
+    /// (edge functions exactly zero for rays through them), triangles with
+    /// two equal corners and collinear ones: `n` in all.
+    fn scene(n: usize, seed: u32) -> Vec<Tri> {
+        let mut r = SeqRng::new(11, seed);
+        (0..n)
+            .map(|i| match i % 5 {
+                0 | 1 => {
+                    let c = v3(&mut r);
+                    let mut o = || (v3(&mut r) - 0.5) * 0.6;
+                    [c + o(), c + o(), c + o()]
+                }
+                2 | 3 => {
+                    let (x, y) = ((i / 5 % 3) as f32 * 0.5, (i / 15) as f32 * 0.5);
+                    let z = (i % 2) as f32 * 0.5;
+                    let [a, b, c, d] = [(0.0, 0.0), (0.5, 0.0), (0.5, 0.5), (0.0, 0.5)]
+                        .map(|(u, v)| Vec3::new(x + u, y + v, z));
+                    if i % 5 == 2 {
+                        [a, b, c]
+                    } else {
+                        [a, c, d]
+                    }
+                }
+                _ if i % 2 == 0 => {
+                    let a = v3(&mut r);
+                    [a, v3(&mut r), a]
+                }
+                _ => {
+                    let (a, b) = (v3(&mut r), v3(&mut r));
+                    [a, b, 0.5 * (a + b)]
+                }
+            })
+            .collect()
+    }
+
+    /// Random rays, and rays from random points through corners and edge
+    /// midpoints, some along the axes, some with a finite `t_max`.
+    fn rays(tris: &[Tri], n: usize, seed: u32) -> Vec<Ray> {
+        let mut r = SeqRng::new(12, seed);
+        (0..n)
+            .map(|i| {
+                let mut origin = v3(&mut r) * 2.0 - 0.5;
+                let t = tris[(r.next_f32() * tris.len() as f32) as usize % tris.len()];
+                let target = match i % 4 {
+                    0 => t[i % 3],
+                    1 => 0.5 * (t[0] + t[1]),
+                    2 => origin + v3(&mut r) - 0.5,
+                    _ => {
+                        origin = t[0] + Vec3::Z;
+                        t[0]
+                    }
+                };
+                let dir = if target == origin {
+                    Vec3::X
+                } else {
+                    target - origin
+                };
+                let t_max = if i % 3 == 0 {
+                    r.next_f32() * 2.0
+                } else {
+                    f32::INFINITY
+                };
+                Ray { origin, dir, t_max }
+            })
+            .collect()
+    }
+
+    /// The scalar test over the triangles in `order`: the least `t`, the
+    /// lowest position on ties; and the lowest position hit at all.
+    fn brute(tris: &[Tri], order: &[u32], ray: &Ray) -> (Option<FlatHit>, Option<usize>) {
+        let pre = RayPrecomp::new(ray);
+        let mut t_max = ray.t_max;
+        let mut best = None;
+        let mut first = None;
+        for (pos, &id) in order.iter().enumerate() {
+            let [p0, p1, p2] = tris[id as usize];
+            if intersect_triangle(&pre, p0, p1, p2, ray.t_max).is_some() {
+                first = first.or(Some(pos));
+            }
+            if let Some(h) = intersect_triangle(&pre, p0, p1, p2, t_max) {
+                t_max = h.t;
+                best = Some((pos, h.t, h.b1, h.b2));
+            }
+        }
+        (best, first)
+    }
+
+    fn bits(h: Option<FlatHit>) -> Option<(usize, [u32; 3])> {
+        h.map(|(pos, t, b1, b2)| (pos, [t, b1, b2].map(f32::to_bits)))
+    }
+
+    #[test]
+    fn flat_test_is_the_scalar_test_over_every_triangle() {
+        let (mut hits, mut rescued) = (0, 0);
+        for (n, seed) in [(1, 1), (5, 2), (16, 3), (17, 4), (32, 5), (45, 6), (64, 7)] {
+            let tris = scene(n, seed);
+            // A permutation, as `tri_order` is.
+            let order: Vec<u32> = (0..n as u32).map(|i| (i * 7 + 3) % n as u32).collect();
+            let order = if n % 7 == 0 {
+                (0..n as u32).collect()
+            } else {
+                order
+            };
+            let flat = Flat::new(|i| tris[i], &order);
+            assert_eq!(flat.groups.len(), n.div_ceil(LANES));
+            for ray in rays(&tris, 3000, seed) {
+                let pre = RayPrecomp::new(&ray);
+                let (closest, first) = brute(&tris, &order, &ray);
+                assert_eq!(
+                    bits(flat.closest(&pre, ray.t_max)),
+                    bits(closest),
+                    "{ray:?}"
+                );
+                assert_eq!(flat.any(&pre, ray.t_max), first, "{ray:?}");
+                hits += closest.is_some() as usize;
+                rescued += flat
+                    .groups
+                    .iter()
+                    .filter(|g| test16(&pre, g, ray.t_max).zero != 0)
+                    .count();
+            }
+        }
+        // The rays must reach both paths: vector lanes and the scalar rescue.
+        assert!(hits > 5000, "{hits} hits");
+        assert!(rescued > 500, "{rescued} groups rescued");
+    }
+
+    #[test]
+    fn triangles_with_two_equal_corners_are_left_out() {
+        let (a, b) = (Vec3::ZERO, Vec3::X);
+        let tris = [[a, b, Vec3::Y], [a, a, b], [a, b, b], [b, a, b], [a, a, a]];
+        let flat = Flat::new(|i| tris[i], &[0, 1, 2, 3, 4]);
+        assert_eq!(flat.groups[0].lanes, 0b1);
+    }
+}
