@@ -19,6 +19,9 @@
 //! So `t` and the barycentrics are those of the walk bit for bit; among
 //! triangles at exactly the same `t` the flat test keeps the lowest
 //! position in `tri_order`, where the walk keeps the first it visits.
+//!
+//! The GPU has no twin of this: testing every triangle in
+//! `shaders/trace_bvh.glsl` gained nothing on lavapipe (BENCHMARKS.md).
 
 use crate::geometry::{intersect_triangle, RayPrecomp};
 use glam::Vec3;
