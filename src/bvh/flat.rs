@@ -13,9 +13,10 @@
 //! there [`super::Bvh`] never makes a `Flat`.
 //!
 //! Each lane computes exactly what [`crate::geometry::intersect_triangle`]
-//! computes (the same operations in the same order), and a group with an
-//! edge function of exactly zero in some lane goes to that scalar test, with
-//! its f64 recomputation, as [`crate::geometry::intersect_triangle4`] does.
+//! computes (the same operations in the same order), and a lane with an
+//! edge function of exactly zero is re-tested by that scalar test, with its
+//! f64 recomputation (as [`crate::geometry::intersect_triangle4`] re-tests
+//! its whole group).
 //! So `t` and the barycentrics are those of the walk bit for bit; among
 //! triangles at exactly the same `t` the flat test keeps the lowest
 //! position in `tri_order`, where the walk keeps the first it visits.
@@ -31,11 +32,12 @@ pub const LANES: usize = 16;
 
 /// The most triangles a scene may have for [`super::Bvh`] to test them all
 /// instead of walking its tree. Measured single-thread (`examples/flat_bench.rs`,
-/// BENCHMARKS.md): up to 32 triangles the flat test costs 0.62–0.94× the
-/// walk on every scene tried (the Cornell box, UV spheres, random soups),
-/// closest and any hit alike; a closed 50-triangle sphere, whose walk
-/// culls its far side, already costs 1.7× for closest hits (random soups
-/// keep gaining up to ~100).
+/// BENCHMARKS.md): up to 32 triangles the flat test costs 0.47–0.97× the
+/// walk's time on the scenes tried (the Cornell box's own rays, UV spheres,
+/// random soups), closest and any hit alike, except an 8-triangle sphere's
+/// closest hits (1.2×: its walk opens one node); a closed 50-triangle
+/// sphere, whose walk culls its far side, already costs 1.7× for closest
+/// hits (random soups keep gaining up to ~100).
 pub const FLAT_MAX: usize = 32;
 
 /// Whether this build makes [`Flat`]s: with 256-bit vectors a group is two
