@@ -13,38 +13,11 @@
 //! the binary one.
 //! `hemi bench` runs the same build benchmark and scene-derived ray sets.
 
-use glam::Vec3;
-use hemi::bench::rays::{build_bench, soup, sphere};
+use hemi::bench::rays::{build_bench, cube_rays, soup, sphere};
 use hemi::bvh::BuildParams;
 use hemi::geometry::Ray;
-use hemi::sampling::rng::SeqRng;
 use rayon::prelude::*;
 use std::time::Instant;
-
-fn rays(n: usize, occlusion: bool) -> Vec<Ray> {
-    let mut r = SeqRng::new(2, 7);
-    let mut v3 = || Vec3::new(r.next_f32(), r.next_f32(), r.next_f32());
-    (0..n)
-        .map(|_| {
-            let o = v3();
-            if occlusion {
-                let target = v3();
-                Ray {
-                    origin: o,
-                    dir: target - o,
-                    t_max: 1.0,
-                }
-            } else {
-                let d = (v3() * 2.0 - 1.0).normalize_or(Vec3::X);
-                Ray {
-                    origin: o,
-                    dir: d,
-                    t_max: f32::INFINITY,
-                }
-            }
-        })
-        .collect()
-}
 
 fn arg<T: std::str::FromStr>(i: usize, default: T) -> T {
     std::env::args()
@@ -67,8 +40,8 @@ fn main() {
         "threads {}  params {params:?}",
         rayon::current_num_threads()
     );
-    let closest_rays = rays(n_rays, false);
-    let shadow_rays = rays(n_rays, true);
+    let closest_rays = cube_rays(n_rays, false, 7);
+    let shadow_rays = cube_rays(n_rays, true, 7);
     for (name, tris) in [("soup", soup(n)), ("sphere", sphere(n))] {
         let (b, bvh) = build_bench(name, &tris, &params, 3);
         println!(

@@ -5,8 +5,9 @@
 //! cargo run --release --example flat_bench -- [rays] [repeats]
 //! ```
 //!
-//! Scenes: the built-in Cornell box (32 triangles) with its own camera,
-//! bounce and shadow rays (`hemi::bench::rays::scene_rays`), and UV spheres
+//! Scenes: the built-in Cornell box (32 triangles) and its multi-light
+//! variant (40) with their own camera, bounce and shadow rays
+//! (`hemi::bench::rays::scene_rays`), and UV spheres
 //! and random soups (`hemi::bench::rays`) of 16 to 256 triangles with random
 //! rays in the unit cube (closest hit: random directions; any hit: between
 //! two random points). Each figure is the best of `repeats` passes, the two
@@ -14,12 +15,11 @@
 //! the flat test in this build at all.
 
 use glam::Vec3;
-use hemi::bench::rays::{scene_rays, soup, sphere};
+use hemi::bench::rays::{cube_rays, scene_rays, soup, sphere};
 use hemi::bvh::flat::{Flat, FLAT_MAX, USE_FLAT};
 use hemi::bvh::Bvh;
 use hemi::geometry::Ray;
 use hemi::render::PreparedScene;
-use hemi::sampling::rng::SeqRng;
 use std::time::Instant;
 
 fn arg<T: std::str::FromStr>(i: usize, default: T) -> T {
@@ -27,29 +27,6 @@ fn arg<T: std::str::FromStr>(i: usize, default: T) -> T {
         .nth(i)
         .and_then(|s| s.parse().ok())
         .unwrap_or(default)
-}
-
-fn random_rays(n: usize, occlusion: bool) -> Vec<Ray> {
-    let mut r = SeqRng::new(3, 9);
-    let mut v3 = || Vec3::new(r.next_f32(), r.next_f32(), r.next_f32());
-    (0..n)
-        .map(|_| {
-            let o = v3();
-            if occlusion {
-                Ray {
-                    origin: o,
-                    dir: v3() - o,
-                    t_max: 1.0,
-                }
-            } else {
-                Ray {
-                    origin: o,
-                    dir: (v3() * 2.0 - 1.0).normalize_or(Vec3::X),
-                    t_max: f32::INFINITY,
-                }
-            }
-        })
-        .collect()
 }
 
 /// Best-of-`repeats` ns per ray of `trace` over `rays`, and how many it hit.
@@ -102,16 +79,35 @@ fn main() {
     println!(
         "USE_FLAT {USE_FLAT} (the renderer tests every triangle of scenes up to {FLAT_MAX} triangles)"
     );
-    let cornell = PreparedScene::new(hemi::scene::builtin::cornell_box());
-    let [camera, bounce, shadow] = scene_rays(&cornell, 256, 256, n_rays);
-    let bvh = &cornell.bvh;
-    let s = &cornell.scene;
-    let corners = |i: usize| s.indices[i].map(|v| Vec3::from(s.positions[v as usize]));
-    let flat = Flat::new(corners, &bvh.tri_order);
-    compare("cornell cam", bvh, &flat, &camera, &shadow, repeats);
-    compare("cornell bnc", bvh, &flat, &bounce, &shadow, repeats);
-    let closest = random_rays(n_rays, false);
-    let any = random_rays(n_rays, true);
+    let boxes = [
+        ("cornell", hemi::scene::builtin::cornell_box()),
+        ("multilight", hemi::scene::builtin::cornell_multilight()),
+    ];
+    for (name, scene) in boxes {
+        let ps = PreparedScene::new(scene);
+        let [camera, bounce, shadow] = scene_rays(&ps, 256, 256, n_rays);
+        let s = &ps.scene;
+        let corners = |i: usize| s.indices[i].map(|v| Vec3::from(s.positions[v as usize]));
+        let flat = Flat::new(corners, &ps.bvh.tri_order);
+        compare(
+            &format!("{name} cam"),
+            &ps.bvh,
+            &flat,
+            &camera,
+            &shadow,
+            repeats,
+        );
+        compare(
+            &format!("{name} bnc"),
+            &ps.bvh,
+            &flat,
+            &bounce,
+            &shadow,
+            repeats,
+        );
+    }
+    let closest = cube_rays(n_rays, false, 9);
+    let any = cube_rays(n_rays, true, 9);
     let mut spheres = Vec::new();
     for n in [16, 32, 48, 64, 96, 128, 256] {
         for (name, tris) in [("sphere", sphere(n)), ("soup", soup(n))] {

@@ -5,7 +5,8 @@
 //! lights. Rays are generated first (untimed) and traced in parallel on the
 //! calling thread pool.
 //!
-//! [`soup`] and [`sphere`] are the synthetic meshes of `examples/bvh_bench.rs`.
+//! [`soup`] and [`sphere`] are the synthetic meshes of `examples/bvh_bench.rs`
+//! and `examples/flat_bench.rs`, [`cube_rays`] their rays.
 
 use crate::bvh::{BuildParams, Bvh};
 use crate::cpu::kernel::{camera_ray, shadow_ray_to_light, Estimator, KernelParams};
@@ -56,6 +57,32 @@ pub fn sphere(n: usize) -> Vec<[Vec3; 3]> {
         }
     }
     tris
+}
+
+/// `n` rays from random points in the unit cube, where [`soup`] and
+/// [`sphere`] lie: with `occlusion`, segments to a second random point
+/// (`t_max = 1`, like shadow rays), else uniformly random directions with no
+/// end. `seed` picks the set.
+pub fn cube_rays(n: usize, occlusion: bool, seed: u32) -> Vec<Ray> {
+    let mut r = SeqRng::new(2, seed);
+    (0..n)
+        .map(|_| {
+            let origin = v3(&mut r);
+            if occlusion {
+                Ray {
+                    origin,
+                    dir: v3(&mut r) - origin,
+                    t_max: 1.0,
+                }
+            } else {
+                Ray {
+                    origin,
+                    dir: (v3(&mut r) * 2.0 - 1.0).normalize_or(Vec3::X),
+                    t_max: f32::INFINITY,
+                }
+            }
+        })
+        .collect()
 }
 
 /// One BVH build measurement.
