@@ -227,16 +227,13 @@ fn test16(pre: &RayPrecomp, g: &Tri16, t_max: f32) -> GroupHits {
         mask |= (hit[i] as u32) << i;
         zero |= (on_edge[i] as u32) << i;
     }
-    let mut h = GroupHits {
+    GroupHits {
         t,
         b1,
         b2,
-        mask,
-        zero,
-    };
-    h.mask &= g.lanes;
-    h.zero &= g.lanes;
-    h
+        mask: mask & g.lanes,
+        zero: zero & g.lanes,
+    }
 }
 
 #[cfg(test)]
@@ -347,13 +344,11 @@ mod tests {
         let (mut hits, mut rescued) = (0, 0);
         for (n, seed) in [(1, 1), (5, 2), (16, 3), (17, 4), (32, 5), (45, 6), (64, 7)] {
             let tris = scene(n, seed);
-            // A permutation, as `tri_order` is.
+            // A permutation, as `tri_order` is (7 is prime to every `n` here).
             let order: Vec<u32> = (0..n as u32).map(|i| (i * 7 + 3) % n as u32).collect();
-            let order = if n % 7 == 0 {
-                (0..n as u32).collect()
-            } else {
-                order
-            };
+            let mut sorted = order.clone();
+            sorted.sort_unstable();
+            assert!(sorted.iter().copied().eq(0..n as u32), "n = {n}");
             let flat = Flat::new(|i| tris[i], &order);
             assert_eq!(flat.groups.len(), n.div_ceil(LANES));
             for ray in rays(&tris, 3000, seed) {
