@@ -5,11 +5,25 @@
 const float PI = 3.14159265358979323846;
 const float FRAC_1_PI = 0.318309886183790671538;
 
+// (sin 2πr, cos 2πr) for r in [0, 1]: the nearest quarter turn and Taylor
+// polynomials on [-π/4, π/4], as in warp.rs.
+vec2 sin_cos_turns(float r) {
+    float four_r = 4.0 * r;
+    float q = floor(four_r + 0.5);
+    float x = (four_r - q) * (0.5 * PI);
+    float x2 = x * x;
+    float s = x * (1.0 + x2 * (-1.0 / 6.0 + x2 * (1.0 / 120.0 + x2 * (-1.0 / 5040.0 + x2 * (1.0 / 362880.0)))));
+    float c = 1.0 + x2 * (-0.5 + x2 * (1.0 / 24.0 + x2 * (-1.0 / 720.0 + x2 * (1.0 / 40320.0 + x2 * (-1.0 / 3628800.0)))));
+    uint quarter = uint(int(q)) & 3u;
+    vec2 sc = (quarter & 1u) == 0u ? vec2(s, c) : vec2(c, -s);
+    return (quarter & 2u) == 0u ? sc : -sc;
+}
+
 // Cosine-weighted direction on +Z (pdf cosθ/π).
 vec3 cosine_hemisphere(float r1, float r2) {
-    float phi = 2.0 * PI * r1;
     float sin_theta = sqrt(max(1.0 - r2, 0.0));
-    return vec3(cos(phi) * sin_theta, sin(phi) * sin_theta, sqrt(r2));
+    vec2 sc = sin_cos_turns(r1);
+    return vec3(sc.y * sin_theta, sc.x * sin_theta, sqrt(r2));
 }
 
 float cosine_hemisphere_pdf(float cos_theta) {

@@ -12,7 +12,7 @@ use hemi::sampling::{
     cosine_hemisphere, cosine_hemisphere_pdf, frame_from_normal, power_heuristic, uniform_triangle,
     Distribution1D,
 };
-use hemi::sampling::{Rng, Sampler};
+use hemi::sampling::{Dim, Rng, Sampler};
 use std::f64::consts::PI;
 
 const P_MIN: f64 = 1e-4;
@@ -499,6 +499,85 @@ fn cached_pixel_seeds_give_the_same_values() {
             }
         }
     }
+}
+
+/// `Rng::vertex`, which the CPU kernel draws a vertex's values with, is one
+/// `Rng::get` per slot, bit for bit, for both samplers, with and without the
+/// per-pixel seed cache, at vertices inside and past the cached pairs.
+#[test]
+fn a_vertex_values_are_its_dimensions_values() {
+    use hemi::sampling::rng::PixelSeeds;
+    let mut checked = 0;
+    for (pixel, seed) in [(0u32, 0u32), (1, 0), (12345, 7), (u32::MAX, u32::MAX)] {
+        let cache = PixelSeeds::new(pixel, seed);
+        for sample in [0u32, 1, 2, 3, 63, 1000, u32::MAX] {
+            let rngs = [
+                Rng::new(pixel, sample, seed, Sampler::Independent),
+                Rng::new(pixel, sample, seed, Sampler::Sobol),
+                Rng::with_pixel_seeds(&cache, sample),
+            ];
+            for rng in rngs {
+                let (jitter, first) = rng.pixel_and_first_vertex();
+                assert_eq!(
+                    jitter.map(f32::to_bits),
+                    rng.get2(Dim::PIXEL_X).map(f32::to_bits)
+                );
+                assert_eq!(first.map(f32::to_bits), rng.vertex(0).map(f32::to_bits));
+                for bounce in [0u32, 1, 2, 3, 4, 5, 6, 20, 63] {
+                    let v = rng.vertex(bounce);
+                    for slot in 0..Dim::PER_BOUNCE {
+                        let single = rng.get(Dim::at(bounce, slot));
+                        assert_eq!(
+                            v[slot as usize].to_bits(),
+                            single.to_bits(),
+                            "{:?} pixel {pixel} sample {sample} seed {seed} bounce {bounce} slot {slot}",
+                            rng.sampler
+                        );
+                        checked += 1;
+                    }
+                }
+            }
+        }
+    }
+    assert_eq!(checked, 4 * 7 * 3 * 9 * 6);
+}
+
+/// The cosine map's inline `(sin 2πr, cos 2πr)` against f64, over every
+/// 2^-24 step near the quarter-turn seams and a fine grid elsewhere: within
+/// 1.2e-7 absolute (≤ 2 ulp of 1; libm's `sincosf` is within 1 ulp), and
+/// `sin² + cos²` within 3e-7 of 1, so bounce directions stay unit length.
+#[test]
+fn sin_cos_turns_is_sin_and_cos_of_whole_turns() {
+    use hemi::sampling::warp::sin_cos_turns;
+    let mut rs: Vec<f32> = (0..=1u32 << 20)
+        .map(|i| i as f32 / (1u32 << 20) as f32)
+        .collect();
+    for seam in [0.0f32, 0.125, 0.25, 0.375, 0.5, 0.625, 0.75, 0.875, 1.0] {
+        for k in -2000i32..=2000 {
+            let r = seam + k as f32 * (1.0 / 16_777_216.0);
+            if (0.0..=1.0).contains(&r) {
+                rs.push(r);
+            }
+        }
+    }
+    let (mut worst, mut worst_norm) = (0.0f64, 0.0f64);
+    for &r in &rs {
+        let (s, c) = sin_cos_turns(r);
+        let phi = 2.0 * std::f64::consts::PI * r as f64;
+        let err = (s as f64 - phi.sin())
+            .abs()
+            .max((c as f64 - phi.cos()).abs());
+        worst = worst.max(err);
+        worst_norm = worst_norm.max(((s as f64).powi(2) + (c as f64).powi(2) - 1.0).abs());
+    }
+    assert!(worst < 1.2e-7, "max error {worst:e}");
+    assert!(worst_norm < 3e-7, "max |sin² + cos² − 1| {worst_norm:e}");
+    // Exact at the quarter turns.
+    assert_eq!(sin_cos_turns(0.0), (0.0, 1.0));
+    assert_eq!(sin_cos_turns(0.25), (1.0, 0.0));
+    assert_eq!(sin_cos_turns(0.5), (0.0, -1.0));
+    assert_eq!(sin_cos_turns(0.75), (-1.0, 0.0));
+    eprintln!("sin_cos_turns: max error {worst:e}, max norm error {worst_norm:e}");
 }
 
 #[test]

@@ -28,7 +28,8 @@ use crate::geometry::{offset_ray_origin, shadow_ray_to, spawn_point, surface_poi
 use crate::lights::{Light, LightPick};
 use crate::render::PreparedScene;
 use crate::sampling::{
-    cosine_hemisphere, cosine_hemisphere_pdf, frame_from_normal, power_heuristic, Dim, Rng, Sampler,
+    cosine_hemisphere, cosine_hemisphere_pdf, frame_from_normal, power_heuristic, Dim, Rng,
+    Sampler, VertexSamples,
 };
 use crate::specialize::{Skip, Specialization};
 use glam::{Vec2, Vec3, Vec4Swizzles};
@@ -192,7 +193,19 @@ fn shade<const S: u32>(
 /// The camera ray through pixel `(x, y)` for `sample`, jittered over the pixel (box filter).
 #[inline]
 pub fn camera_ray(ps: &PreparedScene, p: &KernelParams, x: u32, y: u32, rng: &Rng) -> Ray {
-    let [jx, jy] = rng.get2(Dim::PIXEL_X);
+    camera_ray_jittered(ps, p, x, y, rng.get2(Dim::PIXEL_X))
+}
+
+/// [`camera_ray`] with the jitter (dimensions `PIXEL_X`, `PIXEL_Y`) given.
+#[inline]
+fn camera_ray_jittered(
+    ps: &PreparedScene,
+    p: &KernelParams,
+    x: u32,
+    y: u32,
+    jitter: [f32; 2],
+) -> Ray {
+    let [jx, jy] = jitter;
     let (px, py) = (x as f32 + jx, y as f32 + jy);
     Ray {
         origin: ps.scene.camera.origin,
@@ -245,7 +258,8 @@ pub fn trace_path_rng<const S: u32>(
     rng: &Rng,
     counts: &mut RayCounts,
 ) -> Vec3 {
-    let mut ray = camera_ray(ps, p, x, y, rng);
+    let (jitter, mut u) = rng.pixel_and_first_vertex();
+    let mut ray = camera_ray_jittered(ps, p, x, y, jitter);
     counts.camera += 1;
     let mut beta = Vec3::ONE;
     let mut radiance = Vec3::ZERO;
@@ -303,27 +317,29 @@ pub fn trace_path_rng<const S: u32>(
         let errors = &ps.tri_errors[tri];
         let spawn_p = spawn_point(p0, p1, p2, hit.b1, hit.b2, errors);
         let origin = offset_ray_origin(spawn_p, errors.scale, n);
+        // `u` holds this vertex's values; the next vertex's are drawn now,
+        // although only its ray needs them, so that their hash chains (some
+        // 90 cycles of dependent multiplies) overlap this vertex's shadow and
+        // bounce rays instead of stalling the next vertex.
+        let u_next = rng.vertex(bounce + 1);
 
         if nee {
-            radiance += beta
-                * sample_direct::<S>(
-                    ps, p, rng, bounce, hit.tri, hit_p, origin, n, s.albedo, counts,
-                );
+            radiance +=
+                beta * sample_direct::<S>(ps, p, &u, hit.tri, hit_p, origin, n, s.albedo, counts);
             if last_useful && bounce + 2 >= p.max_depth {
                 break;
             }
         }
 
         let (t, b) = frame_from_normal(n);
-        let [u, v] = rng.get2(Dim::at(bounce, Dim::BSDF_U));
-        let local = cosine_hemisphere(u, v);
+        let local = cosine_hemisphere(u[Dim::BSDF_U as usize], u[Dim::BSDF_V as usize]);
         let dir = t * local.x + b * local.y + n * local.z;
         // f·cosθ/pdf = (albedo/π)·cosθ / (cosθ/π) = albedo.
         beta *= s.albedo;
         if bounce + 1 >= RR_START_BOUNCE {
             let survive = beta.max_element().min(1.0);
             if survive < 1.0 {
-                if rng.get(Dim::at(bounce, Dim::ROULETTE)) >= survive {
+                if u[Dim::ROULETTE as usize] >= survive {
                     break;
                 }
                 beta /= survive;
@@ -336,6 +352,7 @@ pub fn trace_path_rng<const S: u32>(
         };
         counts.bounce += 1;
         bounce += 1;
+        u = u_next;
         from_tri = hit.tri;
         from_p = hit_p;
         pdf_bounce = cosine_hemisphere_pdf(local.z);
@@ -422,8 +439,7 @@ pub fn shadow_ray_to_light(
 pub fn sample_direct<const S: u32>(
     ps: &PreparedScene,
     p: &KernelParams,
-    rng: &Rng,
-    bounce: u32,
+    u: &VertexSamples,
     tri: u32,
     hit_p: Vec3,
     origin: Vec3,
@@ -435,18 +451,18 @@ pub fn sample_direct<const S: u32>(
     let (li, pick_pmf) = if skips(S, Skip::LightCdf) {
         (0, 1.0)
     } else {
-        match ps.lights.pick(
-            p.light_pick,
-            hit_p,
-            rng.get(Dim::at(bounce, Dim::LIGHT_PICK)),
-        ) {
+        match ps
+            .lights
+            .pick(p.light_pick, hit_p, u[Dim::LIGHT_PICK as usize])
+        {
             Some(pick) => pick,
             None => return Vec3::ZERO,
         }
     };
     let light = &ps.lights.lights[li];
-    let [u, v] = rng.get2(Dim::at(bounce, Dim::LIGHT_U));
-    let (q, b) = ps.lights.sample_point(li, u, v);
+    let (q, b) = ps
+        .lights
+        .sample_point(li, u[Dim::LIGHT_U as usize], u[Dim::LIGHT_V as usize]);
     let to_light = q - hit_p;
     let d2 = to_light.length_squared();
     if !(d2 > 0.0) {

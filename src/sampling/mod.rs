@@ -10,7 +10,7 @@ pub mod rng;
 pub mod warp;
 
 pub use distribution::{Distribution1D, Distribution2D};
-pub use rng::{rand_f32, sobol_f32, Dim, Rng, Sampler};
+pub use rng::{rand_f32, sobol_f32, Dim, Rng, Sampler, VertexSamples};
 pub use warp::{
     cosine_hemisphere, cosine_hemisphere_pdf, frame_from_normal, power_heuristic, uniform_triangle,
 };

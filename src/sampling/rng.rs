@@ -74,6 +74,41 @@ pub fn pcg4d(mut v: [u32; 4]) -> [u32; 4] {
     v
 }
 
+/// The values of one path vertex, from [`Rng::vertex`], indexed by slot
+/// (`Dim::LIGHT_U as usize`, …).
+pub type VertexSamples = [f32; Dim::PER_BOUNCE as usize];
+
+/// Dimensions per [`Rng::dims8`]: a vertex's six, padded to eight.
+pub const LANES8: usize = 8;
+const _: () = assert!(Dim::PER_BOUNCE as usize <= LANES8);
+
+/// [`pcg4d`] on eight inputs at once, `v[word][lane]`: the same bits per lane.
+#[inline(always)]
+#[allow(clippy::needless_range_loop)] // lane loops, written for the vectoriser
+fn pcg4d_lanes(mut v: [[u32; LANES8]; 4]) -> [[u32; LANES8]; 4] {
+    for w in v.iter_mut() {
+        for x in w.iter_mut() {
+            *x = x.wrapping_mul(1664525).wrapping_add(1013904223);
+        }
+    }
+    let mix = |v: &mut [[u32; LANES8]; 4]| {
+        for l in 0..LANES8 {
+            v[0][l] = v[0][l].wrapping_add(v[1][l].wrapping_mul(v[3][l]));
+            v[1][l] = v[1][l].wrapping_add(v[2][l].wrapping_mul(v[0][l]));
+            v[2][l] = v[2][l].wrapping_add(v[0][l].wrapping_mul(v[1][l]));
+            v[3][l] = v[3][l].wrapping_add(v[1][l].wrapping_mul(v[2][l]));
+        }
+    };
+    mix(&mut v);
+    for w in v.iter_mut() {
+        for x in w.iter_mut() {
+            *x ^= *x >> 16;
+        }
+    }
+    mix(&mut v);
+    v
+}
+
 /// Top 24 bits of a hash to a float in `[0, 1)`: exactly representable, never 1.
 #[inline(always)]
 pub fn u32_to_unit_f32(x: u32) -> f32 {
@@ -294,6 +329,81 @@ impl<'a> Rng<'a> {
             Sampler::Independent => rand_f32(self.pixel, self.sample, dim, self.seed),
             Sampler::Sobol => sobol_f32_seeded(self.pair_seeds(dim >> 1), self.sample, dim),
         }
+    }
+
+    /// The [`Dim::PER_BOUNCE`] values of path vertex `bounce`, in slot order
+    /// (`[Dim::LIGHT_U]` is dimension `Dim::at(bounce, Dim::LIGHT_U)`, and so
+    /// on): the same bits as one [`Rng::get`] per slot.
+    #[inline(always)]
+    pub fn vertex(&self, bounce: u32) -> VertexSamples {
+        // Three pairs; the fourth lane pair repeats the third rather than
+        // hash seeds for a pair nobody reads (past the cached ones at vertex 4).
+        let v = self.dims8(Dim::at(bounce, 0), 3);
+        std::array::from_fn(|l| v[l])
+    }
+
+    /// The pixel jitter (`[PIXEL_X, PIXEL_Y]`) and the values of the first
+    /// vertex, from one [`Rng::dims8`].
+    #[inline(always)]
+    pub fn pixel_and_first_vertex(&self) -> ([f32; 2], VertexSamples) {
+        const _: () = assert!(Dim::PIXEL_X == 0 && Dim::at(0, 0) == 2);
+        let v = self.dims8(Dim::PIXEL_X, 4);
+        ([v[0], v[1]], std::array::from_fn(|l| v[2 + l]))
+    }
+
+    /// The values of the eight dimensions `d0..d0 + 8` (`d0` even), the same
+    /// bits as one [`Rng::get`] each, of which the first `2 · pairs` are
+    /// needed (`2 ≤ pairs ≤ 4`; the others are unspecified). The path kernel draws a vertex's values
+    /// in one call, so that the hash rounds of its pairs (or dimensions) run
+    /// side by side in vector lanes instead of one dependent multiply chain
+    /// after another; drawn where each was used, the sampler was ~18 % of a
+    /// Cornell-box sample.
+    #[inline(always)]
+    #[allow(clippy::needless_range_loop)] // lane loops, written for the vectoriser
+    pub fn dims8(&self, d0: u32, pairs: usize) -> [f32; LANES8] {
+        debug_assert!(d0 % 2 == 0, "pairs start at even dimensions");
+        debug_assert!((1..=LANES8 / 2).contains(&pairs));
+        let mut out = [0.0f32; LANES8];
+        match self.sampler {
+            Sampler::Independent => {
+                // One pcg4d per dimension, lane l holding dimension d0 + l.
+                let mut v = [[0u32; LANES8]; 4];
+                for l in 0..LANES8 {
+                    v[0][l] = self.pixel;
+                    v[1][l] = self.sample;
+                    v[2][l] = d0 + l as u32;
+                    v[3][l] = self.seed;
+                }
+                let v = pcg4d_lanes(v);
+                for l in 0..LANES8 {
+                    out[l] = u32_to_unit_f32(v[0][l]);
+                }
+            }
+            Sampler::Sobol => {
+                const PAIRS: usize = LANES8 / 2;
+                let h: [[u32; 4]; PAIRS] =
+                    std::array::from_fn(|k| self.pair_seeds(d0 / 2 + k.min(pairs - 1) as u32));
+                // Each pair's shuffled index.
+                let reversed_sample = self.sample.reverse_bits();
+                let mut index = [0u32; PAIRS];
+                for k in 0..PAIRS {
+                    index[k] = laine_karras_permutation(reversed_sample, h[k][0]).reverse_bits();
+                }
+                // Lane 2k: the pair's first output, 2k + 1: its second.
+                let mut digits = [0u32; LANES8];
+                let mut seeds = [0u32; LANES8];
+                for k in 0..PAIRS {
+                    digits[2 * k] = index[k];
+                    digits[2 * k + 1] = sobol1_reversed(index[k]);
+                    seeds[2 * k] = h[k][1];
+                    seeds[2 * k + 1] = h[k][2];
+                }
+                for l in 0..LANES8 {
+                    out[l] = scrambled_to_unit(digits[l], seeds[l]);
+                }
+            }
+        }
+        out
     }
 
     /// The values of dimensions `dim` and `dim + 1` (`dim` even): one
