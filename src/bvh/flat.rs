@@ -69,13 +69,17 @@ pub struct Flat {
 /// A closest hit of [`Flat::closest`]: position in `tri_order`, `t`, `b1`, `b2`.
 pub type FlatHit = (usize, f32, f32, f32);
 
-/// One group's per-lane results.
+/// One group's per-lane results, before the division: a lane's `t` is
+/// `t_scaled / det` and its barycentrics `v / det`, `w / det`, computed by
+/// [`GroupHits::finish`] only for the few lanes in `mask` (a vector division
+/// of every lane cost more than the scalar ones of the candidates).
 struct GroupHits {
-    /// `t` in the lanes hit, `+∞` elsewhere.
-    t: [f32; LANES],
-    b1: [f32; LANES],
-    b2: [f32; LANES],
-    /// Lanes hit with `0 < t < t_max`.
+    t_scaled: [f32; LANES],
+    det: [f32; LANES],
+    v: [f32; LANES],
+    w: [f32; LANES],
+    /// Lanes that pass every test of the scalar one up to its division: a
+    /// hit if the rounded `t` also lies in `0 < t < t_max`.
     mask: u32,
     /// Lanes tested with an edge function of exactly zero: the scalar test decides them.
     zero: u32,
@@ -116,19 +120,12 @@ impl Flat {
             if h.zero != 0 {
                 h.rescue(pre, group, t_max);
             }
-            if h.mask != 0 {
-                // The least `t`, the lowest lane on ties.
-                let mut lane = h.mask.trailing_zeros() as usize;
-                let mut rest = h.mask & (h.mask - 1);
-                while rest != 0 {
-                    let l = rest.trailing_zeros() as usize;
-                    rest &= rest - 1;
-                    if h.t[l] < h.t[lane] {
-                        lane = l;
-                    }
+            // The least `t`, the lowest lane on ties (lanes ascending, `<`).
+            for lane in lanes_of(h.mask) {
+                if let Some((t, b1, b2)) = h.finish(lane, t_max) {
+                    t_max = t;
+                    best = Some((LANES * g + lane, t, b1, b2));
                 }
-                t_max = h.t[lane];
-                best = Some((LANES * g + lane, t_max, h.b1[lane], h.b2[lane]));
             }
         }
         best
@@ -142,8 +139,8 @@ impl Flat {
             if h.zero != 0 {
                 h.rescue(pre, group, t_max);
             }
-            if h.mask != 0 {
-                return Some(LANES * g + h.mask.trailing_zeros() as usize);
+            if let Some(lane) = lanes_of(h.mask).find(|&l| h.finish(l, t_max).is_some()) {
+                return Some(LANES * g + lane);
             }
         }
         None
@@ -151,7 +148,18 @@ impl Flat {
 }
 
 impl GroupHits {
-    /// Replaces the lanes with a zero edge function by the scalar test's answer.
+    /// The end of the scalar test in `lane`: `(t, b1, b2)` if the rounded
+    /// `t` lies in `0 < t < t_max`.
+    #[inline(always)]
+    fn finish(&self, lane: usize, t_max: f32) -> Option<(f32, f32, f32)> {
+        let inv_det = 1.0 / self.det[lane];
+        let t = self.t_scaled[lane] * inv_det;
+        (t > 0.0 && t < t_max).then(|| (t, self.v[lane] * inv_det, self.w[lane] * inv_det))
+    }
+
+    /// Replaces the lanes with a zero edge function by the scalar test's
+    /// answer, stored with `det = 1` so that [`GroupHits::finish`] returns it
+    /// unchanged (`x / 1 = x·1 = x` exactly).
     #[cold]
     fn rescue(&mut self, pre: &RayPrecomp, g: &Tri16, t_max: f32) {
         for lane in lanes_of(self.zero) {
@@ -159,7 +167,8 @@ impl GroupHits {
             match intersect_triangle(pre, p0, p1, p2, t_max) {
                 Some(s) => {
                     self.mask |= 1 << lane;
-                    (self.t[lane], self.b1[lane], self.b2[lane]) = (s.t, s.b1, s.b2);
+                    (self.t_scaled[lane], self.det[lane]) = (s.t, 1.0);
+                    (self.v[lane], self.w[lane]) = (s.b1, s.b2);
                 }
                 None => self.mask &= !(1 << lane),
             }
@@ -167,8 +176,16 @@ impl GroupHits {
     }
 }
 
-fn lanes_of(mask: u32) -> impl Iterator<Item = usize> {
-    (0..LANES).filter(move |l| mask >> l & 1 != 0)
+/// The set bits of `mask`, ascending.
+#[inline(always)]
+fn lanes_of(mut mask: u32) -> impl Iterator<Item = usize> {
+    std::iter::from_fn(move || {
+        (mask != 0).then(|| {
+            let lane = mask.trailing_zeros() as usize;
+            mask &= mask - 1;
+            lane
+        })
+    })
 }
 
 fn corners_of(g: &Tri16, lane: usize) -> [Vec3; 3] {
@@ -190,9 +207,10 @@ fn test16(pre: &RayPrecomp, g: &Tri16, t_max: f32) -> GroupHits {
     let (p2x, p2y, p2z) = (&p[2][kx], &p[2][ky], &p[2][kz]);
     let mut on_edge = [false; LANES];
     let mut hit = [false; LANES];
-    let mut t = [0.0; LANES];
-    let mut b1 = [0.0; LANES];
-    let mut b2 = [0.0; LANES];
+    let mut t_scaled = [0.0; LANES];
+    let mut dets = [0.0; LANES];
+    let mut vs = [0.0; LANES];
+    let mut ws = [0.0; LANES];
     for i in 0..LANES {
         let (az, bz, cz) = (p0z[i] - oz, p1z[i] - oz, p2z[i] - oz);
         let ax = (p0x[i] - ox) - sx * az;
@@ -207,18 +225,15 @@ fn test16(pre: &RayPrecomp, g: &Tri16, t_max: f32) -> GroupHits {
         on_edge[i] = (u == 0.0) | (v == 0.0) | (w == 0.0);
         let outside = ((u < 0.0) | (v < 0.0) | (w < 0.0)) & ((u > 0.0) | (v > 0.0) | (w > 0.0));
         let det = u + v + w;
-        let t_scaled = u * (sz * az) + v * (sz * bz) + w * (sz * cz);
+        let ts = u * (sz * az) + v * (sz * bz) + w * (sz * cz);
         let range = t_max * det;
-        let behind = ((det < 0.0) & ((t_scaled >= 0.0) | (t_scaled < range)))
-            | ((det > 0.0) & ((t_scaled <= 0.0) | (t_scaled > range)));
-        let inv_det = 1.0 / det;
-        let t_hit = t_scaled * inv_det;
-        let inside = (t_hit > 0.0) & (t_hit < t_max);
-        let is_hit = inside & !(outside | (det == 0.0) | behind);
-        hit[i] = is_hit;
-        t[i] = if is_hit { t_hit } else { f32::INFINITY };
-        b1[i] = v * inv_det;
-        b2[i] = w * inv_det;
+        let behind = ((det < 0.0) & ((ts >= 0.0) | (ts < range)))
+            | ((det > 0.0) & ((ts <= 0.0) | (ts > range)));
+        hit[i] = !(outside | (det == 0.0) | behind);
+        t_scaled[i] = ts;
+        dets[i] = det;
+        vs[i] = v;
+        ws[i] = w;
     }
     // The bit masks are packed after the loop: or-ing shifted bits inside
     // it keeps the compiler from vectorising it.
@@ -228,9 +243,10 @@ fn test16(pre: &RayPrecomp, g: &Tri16, t_max: f32) -> GroupHits {
         zero |= (on_edge[i] as u32) << i;
     }
     GroupHits {
-        t,
-        b1,
-        b2,
+        t_scaled,
+        det: dets,
+        v: vs,
+        w: ws,
         mask: mask & g.lanes,
         zero: zero & g.lanes,
     }
