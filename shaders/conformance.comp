@@ -14,7 +14,20 @@ void main() {
     uint pixel = px.y * params.width + px.x;
     uint o = pixel * CONFORMANCE_STRIDE;
     Rng rng = Rng(pixel, params.sample_base, params.seed, params.sampler_kind);
-    for (uint d = 0u; d < CONFORMANCE_RANDOMS; d++) {
+    // The vertices' dimensions through rng_vertex, the rest one by one:
+    // the host compares every value with the CPU's Rng::get.
+    uint d = 0u;
+    for (uint bounce = 0u; dim_at(bounce + 1u, 0u) <= CONFORMANCE_RANDOMS; bounce++) {
+        for (; d < dim_at(bounce, 0u); d++) {
+            debug_out[o + d] = rng_get(rng, d);
+        }
+        float u[DIM_PER_BOUNCE];
+        rng_vertex(rng, bounce, u);
+        for (uint slot = 0u; slot < DIM_PER_BOUNCE; slot++, d++) {
+            debug_out[o + d] = u[slot];
+        }
+    }
+    for (; d < CONFORMANCE_RANDOMS; d++) {
         debug_out[o + d] = rng_get(rng, d);
     }
     Hit hit;

@@ -107,18 +107,17 @@ float light_pdf_solid_angle(float pick_pmf, float d2, Light light, float cos_l) 
     return pick_pmf * d2 / (light.area * cos_l);
 }
 
-vec3 sample_direct(Rng rng, uint bounce, uint tri, vec3 hit_p, vec3 origin, vec3 n, vec3 albedo,
+vec3 sample_direct(float u[DIM_PER_BOUNCE], uint tri, vec3 hit_p, vec3 origin, vec3 n, vec3 albedo,
                    inout RayCounts counts) {
     uint li = 0u;
     float pick_pmf = 1.0;
     if (!SKIP_LIGHT_CDF &&
-        !lights_pick(params.light_pick, hit_p, rng_get(rng, dim_at(bounce, DIM_LIGHT_PICK)), li, pick_pmf)) {
+        !lights_pick(params.light_pick, hit_p, u[DIM_LIGHT_PICK], li, pick_pmf)) {
         return vec3(0.0);
     }
     Light light = lights[li];
     vec2 b;
-    vec2 uv = rng_get2(rng, dim_at(bounce, DIM_LIGHT_U));
-    vec3 q = lights_sample_point(li, uv.x, uv.y, b);
+    vec3 q = lights_sample_point(li, u[DIM_LIGHT_U], u[DIM_LIGHT_V], b);
     vec3 to_light = q - hit_p;
     float d2 = dot(to_light, to_light);
     if (!(d2 > 0.0)) {
@@ -240,22 +239,26 @@ vec3 trace_path(uint x, uint y, uint sample_index, inout RayCounts counts) {
         vec4 errors = tri_errors[tri];
         vec3 spawn_p = spawn_point(p0, p1, p2, hit.b1, hit.b2, errors);
         vec3 origin = offset_ray_origin(spawn_p, errors.x, n);
+        // This vertex's values. The CPU twin draws the next vertex's here
+        // already, for its out-of-order core to overlap; a GPU hides that
+        // latency by running other invocations.
+        float u[DIM_PER_BOUNCE];
+        rng_vertex(rng, bounce, u);
         if (nee) {
-            radiance += beta * sample_direct(rng, bounce, tri, hit_p, origin, n, s.albedo, counts);
+            radiance += beta * sample_direct(u, tri, hit_p, origin, n, s.albedo, counts);
             if (last_useful && bounce + 2u >= params.max_depth) {
                 break;
             }
         }
         vec3 t, b;
         frame_from_normal(n, t, b);
-        vec2 uv = rng_get2(rng, dim_at(bounce, DIM_BSDF_U));
-        vec3 local = cosine_hemisphere(uv.x, uv.y);
+        vec3 local = cosine_hemisphere(u[DIM_BSDF_U], u[DIM_BSDF_V]);
         vec3 dir = t * local.x + b * local.y + n * local.z;
         beta *= s.albedo;
         if (bounce + 1u >= RR_START_BOUNCE) {
             float survive = min(max(max(beta.x, beta.y), beta.z), 1.0);
             if (survive < 1.0) {
-                if (rng_get(rng, dim_at(bounce, DIM_ROULETTE)) >= survive) {
+                if (u[DIM_ROULETTE] >= survive) {
                     break;
                 }
                 beta /= survive;

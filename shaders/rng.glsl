@@ -100,4 +100,17 @@ vec2 rng_get2(Rng rng, uint dim) {
                 rand_f32(rng.pixel, rng.sample_index, dim + 1u, rng.seed));
 }
 
+// The DIM_PER_BOUNCE values of path vertex `bounce`, indexed by slot (as
+// Rng::vertex): one seed hash and one index shuffle per pair, where a
+// value drawn alone costs both (the light pick and the roulette share a
+// pair), and the pairs' hash chains side by side.
+void rng_vertex(Rng rng, uint bounce, out float u[DIM_PER_BOUNCE]) {
+    uint d0 = dim_at(bounce, 0u);
+    for (uint k = 0u; k < DIM_PER_BOUNCE / 2u; k++) {
+        vec2 pair = rng_get2(rng, d0 + 2u * k);
+        u[2u * k] = pair.x;
+        u[2u * k + 1u] = pair.y;
+    }
+}
+
 #endif
