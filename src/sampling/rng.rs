@@ -82,33 +82,6 @@ pub type VertexSamples = [f32; Dim::PER_BOUNCE as usize];
 pub const LANES8: usize = 8;
 const _: () = assert!(Dim::PER_BOUNCE as usize <= LANES8);
 
-/// [`pcg4d`] on eight inputs at once, `v[word][lane]`: the same bits per lane.
-#[inline(always)]
-#[allow(clippy::needless_range_loop)] // lane loops, written for the vectoriser
-fn pcg4d_lanes(mut v: [[u32; LANES8]; 4]) -> [[u32; LANES8]; 4] {
-    for w in v.iter_mut() {
-        for x in w.iter_mut() {
-            *x = x.wrapping_mul(1664525).wrapping_add(1013904223);
-        }
-    }
-    let mix = |v: &mut [[u32; LANES8]; 4]| {
-        for l in 0..LANES8 {
-            v[0][l] = v[0][l].wrapping_add(v[1][l].wrapping_mul(v[3][l]));
-            v[1][l] = v[1][l].wrapping_add(v[2][l].wrapping_mul(v[0][l]));
-            v[2][l] = v[2][l].wrapping_add(v[0][l].wrapping_mul(v[1][l]));
-            v[3][l] = v[3][l].wrapping_add(v[1][l].wrapping_mul(v[2][l]));
-        }
-    };
-    mix(&mut v);
-    for w in v.iter_mut() {
-        for x in w.iter_mut() {
-            *x ^= *x >> 16;
-        }
-    }
-    mix(&mut v);
-    v
-}
-
 /// Top 24 bits of a hash to a float in `[0, 1)`: exactly representable, never 1.
 #[inline(always)]
 pub fn u32_to_unit_f32(x: u32) -> f32 {
@@ -353,7 +326,7 @@ impl<'a> Rng<'a> {
 
     /// The values of the eight dimensions `d0..d0 + 8` (`d0` even), the same
     /// bits as one [`Rng::get`] each, of which the first `2 · pairs` are
-    /// needed (`2 ≤ pairs ≤ 4`; the others are unspecified). The path kernel draws a vertex's values
+    /// needed (`1 ≤ pairs ≤ 4`; the others are unspecified). The path kernel draws a vertex's values
     /// in one call, so that the hash rounds of its pairs (or dimensions) run
     /// side by side in vector lanes instead of one dependent multiply chain
     /// after another; drawn where each was used, the sampler was ~18 % of a
@@ -366,17 +339,9 @@ impl<'a> Rng<'a> {
         let mut out = [0.0f32; LANES8];
         match self.sampler {
             Sampler::Independent => {
-                // One pcg4d per dimension, lane l holding dimension d0 + l.
-                let mut v = [[0u32; LANES8]; 4];
+                // One pcg4d per dimension: independent iterations, vectorised.
                 for l in 0..LANES8 {
-                    v[0][l] = self.pixel;
-                    v[1][l] = self.sample;
-                    v[2][l] = d0 + l as u32;
-                    v[3][l] = self.seed;
-                }
-                let v = pcg4d_lanes(v);
-                for l in 0..LANES8 {
-                    out[l] = u32_to_unit_f32(v[0][l]);
+                    out[l] = rand_f32(self.pixel, self.sample, d0 + l as u32, self.seed);
                 }
             }
             Sampler::Sobol => {
