@@ -348,23 +348,10 @@ impl<'a> Rng<'a> {
                 const PAIRS: usize = LANES8 / 2;
                 let h: [[u32; 4]; PAIRS] =
                     std::array::from_fn(|k| self.pair_seeds(d0 / 2 + k.min(pairs - 1) as u32));
-                // Each pair's shuffled index.
-                let reversed_sample = self.sample.reverse_bits();
-                let mut index = [0u32; PAIRS];
+                // One pair per iteration: independent, vectorised.
                 for k in 0..PAIRS {
-                    index[k] = laine_karras_permutation(reversed_sample, h[k][0]).reverse_bits();
-                }
-                // Lane 2k: the pair's first output, 2k + 1: its second.
-                let mut digits = [0u32; LANES8];
-                let mut seeds = [0u32; LANES8];
-                for k in 0..PAIRS {
-                    digits[2 * k] = index[k];
-                    digits[2 * k + 1] = sobol1_reversed(index[k]);
-                    seeds[2 * k] = h[k][1];
-                    seeds[2 * k + 1] = h[k][2];
-                }
-                for l in 0..LANES8 {
-                    out[l] = scrambled_to_unit(digits[l], seeds[l]);
+                    let [x, y] = sobol2_f32_seeded(h[k], self.sample, d0 + 2 * k as u32);
+                    (out[2 * k], out[2 * k + 1]) = (x, y);
                 }
             }
         }
