@@ -192,6 +192,22 @@ fn corners_of(g: &Tri16, lane: usize) -> [Vec3; 3] {
     [0, 1, 2].map(|v| Vec3::new(g.p[v][0][lane], g.p[v][1][lane], g.p[v][2][lane]))
 }
 
+/// Lane `i`'s flag as bit `i`. Packed bit by bit, the flags cost some thirty
+/// instructions per mask (the compiler extracts every byte); here each eight
+/// flags, as bytes of 0 or 1, are gathered into one byte by a multiply whose
+/// partial products `bᵢ·2^(8i + 7k + 7)` all fall on distinct bits, so no
+/// carry disturbs the top byte, where `k = 7 − i` puts `bᵢ` at bit `56 + i`.
+/// (Vector code that makes the mask directly, such as a 16-lane compare,
+/// brings 512-bit instructions into the loop, and on this machine they slow
+/// every vector instruction around them: −10 to −20 %, measured.)
+#[inline(always)]
+fn bit_mask(flags: [bool; LANES]) -> u32 {
+    const GATHER: u64 = 0x0102_0408_1020_4080;
+    let bytes = u128::from_le_bytes(flags.map(u8::from));
+    let byte_mask = |x: u64| (x.wrapping_mul(GATHER) >> 56) as u32;
+    byte_mask(bytes as u64) | byte_mask((bytes >> 64) as u64) << 8
+}
+
 /// The watertight test of [`intersect_triangle`] in every lane of `g`, the
 /// same operations in the same order, written lane by lane without branches
 /// so that the compiler vectorises the loop.
@@ -235,13 +251,7 @@ fn test16(pre: &RayPrecomp, g: &Tri16, t_max: f32) -> GroupHits {
         vs[i] = v;
         ws[i] = w;
     }
-    // The bit masks are packed after the loop: or-ing shifted bits inside
-    // it keeps the compiler from vectorising it.
-    let (mut mask, mut zero) = (0u32, 0u32);
-    for i in 0..LANES {
-        mask |= (hit[i] as u32) << i;
-        zero |= (on_edge[i] as u32) << i;
-    }
+    let (mask, zero) = (bit_mask(hit), bit_mask(on_edge));
     GroupHits {
         t_scaled,
         det: dets,
@@ -387,6 +397,14 @@ mod tests {
         // The rays must reach both paths: vector lanes and the scalar rescue.
         assert!(hits > 5000, "{hits} hits");
         assert!(rescued > 500, "{rescued} groups rescued");
+    }
+
+    #[test]
+    fn bit_mask_puts_lane_i_at_bit_i() {
+        for m in 0..=u16::MAX as u32 {
+            let flags = std::array::from_fn(|i| m >> i & 1 == 1);
+            assert_eq!(bit_mask(flags), m);
+        }
     }
 
     #[test]
