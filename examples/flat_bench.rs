@@ -16,7 +16,7 @@
 
 use glam::Vec3;
 use hemi::bench::rays::{cube_rays, scene_rays, soup, sphere};
-use hemi::bvh::flat::{Flat, FLAT_MAX, USE_FLAT};
+use hemi::bvh::flat::{Flat, FLAT_ANY_MAX, FLAT_MAX, USE_FLAT};
 use hemi::bvh::Bvh;
 use hemi::geometry::Ray;
 use hemi::render::PreparedScene;
@@ -77,7 +77,7 @@ fn main() {
     let n_rays: usize = arg(1, 400_000);
     let repeats: usize = arg(2, 5);
     println!(
-        "USE_FLAT {USE_FLAT} (the renderer tests every triangle of scenes up to {FLAT_MAX} triangles)"
+        "USE_FLAT {USE_FLAT} (the renderer tests every triangle of scenes up to {FLAT_MAX} triangles, {FLAT_ANY_MAX} for any hits)"
     );
     let boxes = [
         ("cornell", hemi::scene::builtin::cornell_box()),

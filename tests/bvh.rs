@@ -415,10 +415,19 @@ fn single_triangle() {
 
 #[test]
 fn tiny_scenes_test_every_triangle_where_the_build_has_wide_vectors() {
-    use hemi::bvh::flat::{FLAT_MAX, USE_FLAT};
-    for n in [1, 16, FLAT_MAX, FLAT_MAX + 1, 100] {
+    use hemi::bvh::flat::{FLAT_ANY_MAX, FLAT_MAX, USE_FLAT};
+    for n in [
+        1,
+        16,
+        FLAT_MAX,
+        FLAT_MAX + 1,
+        FLAT_ANY_MAX,
+        FLAT_ANY_MAX + 1,
+        100,
+    ] {
         let bvh = Bvh::build(&soup(n, 0.3, 40));
-        assert_eq!(bvh.flat.is_some(), USE_FLAT && n <= FLAT_MAX, "n = {n}");
+        assert_eq!(bvh.flat.is_some(), USE_FLAT && n <= FLAT_ANY_MAX, "n = {n}");
+        assert_eq!(bvh.flat_closest, USE_FLAT && n <= FLAT_MAX, "n = {n}");
     }
     assert!(Bvh::build(&[]).flat.is_none());
 }

@@ -6,9 +6,10 @@
 //! mispredicts several branches, to test some ten triangles. [`Flat`] instead
 //! tests all of them, sixteen per group, in one branch-free loop per group
 //! that the compiler turns into 8- or 16-wide vector instructions, which is
-//! cheaper for scenes of at most [`FLAT_MAX`] triangles (measured in
-//! BENCHMARKS.md) — where the build has 256-bit vectors ([`USE_FLAT`]; the
-//! repository's `.cargo/config.toml` builds for the host CPU). With the
+//! cheaper for scenes of at most [`FLAT_MAX`] triangles, or [`FLAT_ANY_MAX`]
+//! for any-hit queries (measured in BENCHMARKS.md) — where the build has
+//! 256-bit vectors ([`USE_FLAT`]; the repository's `.cargo/config.toml`
+//! builds for the host CPU). With the
 //! x86-64 baseline's 128-bit SSE the same loop is slower than the walk, so
 //! there [`super::Bvh`] never makes a `Flat`.
 //!
@@ -39,6 +40,16 @@ pub const LANES: usize = 16;
 /// sphere, whose walk culls its far side, already costs 1.7× for closest
 /// hits (random soups keep gaining up to ~100).
 pub const FLAT_MAX: usize = 32;
+
+/// The most triangles a scene may have for [`super::Bvh::occluder`] to test
+/// them all (its closest hits walk the tree past [`FLAT_MAX`]). An any-hit
+/// query gains longer, as it stops at the first hit in any group while the
+/// walk must still reach one: measured (`examples/flat_bench.rs`, after the
+/// multiply-packed masks) 0.70× the walk's time on the 40-triangle
+/// multi-light box's shadow rays, 0.44–0.46× on random soups of 48 and 64,
+/// 0.91× on a closed 50-triangle sphere and 0.96× on a 72-triangle one
+/// (1.03× at 128).
+pub const FLAT_ANY_MAX: usize = 64;
 
 /// Whether this build makes [`Flat`]s: with 256-bit vectors a group is two
 /// instructions per operation; with the x86-64 baseline's 128-bit SSE, four,

@@ -19,7 +19,8 @@
 //!   binary one.
 //! * [`traverse`]: closest-hit and any-hit CPU traversal.
 //! * [`flat`]: for scenes of at most [`flat::FLAT_MAX`] triangles, every
-//!   triangle tested 16 lanes at a time instead of the walk.
+//!   triangle tested 16 lanes at a time instead of the walk (any-hit queries
+//!   up to [`flat::FLAT_ANY_MAX`]).
 //!
 //! `nodes` and `tri_order` are plain arrays meant to be uploaded to the GPU
 //! unchanged (`bytemuck::cast_slice`). An empty scene gives empty arrays
@@ -77,10 +78,13 @@ pub struct Bvh {
     tris: std::sync::OnceLock<Vec<[Vec3; 3]>>,
     /// The CPU's 4-wide copy of `nodes` and the triangles ([`wide::collapse`]).
     pub wide: Wide,
-    /// Every triangle in groups of 16, which [`Bvh::intersect`] and
-    /// [`Bvh::occluder`] test instead of walking `wide` when the scene is
-    /// tiny and the build has 256-bit vectors ([`flat::USE_FLAT`]).
+    /// Every triangle in groups of 16, which [`Bvh::occluder`] tests
+    /// instead of walking `wide` when the scene is tiny (at most
+    /// [`flat::FLAT_ANY_MAX`] triangles) and the build has 256-bit vectors
+    /// ([`flat::USE_FLAT`]); [`Bvh::intersect`] too where `flat_closest`.
     pub flat: Option<flat::Flat>,
+    /// Whether [`Bvh::intersect`] tests `flat` (at most [`flat::FLAT_MAX`] triangles).
+    pub flat_closest: bool,
 }
 
 /// Summary numbers of a built BVH (for logs and `--stats` output).
@@ -126,10 +130,11 @@ impl Bvh {
     ) -> Bvh {
         let built = build::build(n, &corners, params);
         let wide = wide::collapse(&built.nodes, &corners, &built.tri_order);
-        let flat = (flat::USE_FLAT && (1..=flat::FLAT_MAX).contains(&n))
+        let flat = (flat::USE_FLAT && (1..=flat::FLAT_ANY_MAX).contains(&n))
             .then(|| flat::Flat::new(&corners, &built.tri_order));
         Bvh {
             wide,
+            flat_closest: flat.is_some() && n <= flat::FLAT_MAX,
             flat,
             nodes: built.nodes,
             tri_order: built.tri_order,

@@ -193,12 +193,13 @@ impl AnyHit {
 
 impl Bvh {
     /// Closest hit with `0 < t < ray.t_max`, or `None`: every triangle
-    /// tested if the BVH has a [`Flat`] copy, else the wide walk.
+    /// tested if the BVH has a [`Flat`] copy for closest hits
+    /// ([`Bvh::flat_closest`]), else the wide walk.
     #[inline]
     pub fn intersect(&self, ray: &Ray) -> Option<Hit> {
         match &self.flat {
-            Some(flat) => self.intersect_flat(flat, ray),
-            None => self.intersect_wide(ray),
+            Some(flat) if self.flat_closest => self.intersect_flat(flat, ray),
+            _ => self.intersect_wide(ray),
         }
     }
 
