@@ -9,7 +9,9 @@
 //! (`n`, `n·p0`; `n1 = e2×n/|n|²`, `n2 = n×e1/|n|²` and their offsets), 16
 //! lanes at a time with fused multiply-adds and no division. A lane is a
 //! candidate when its barycentrics and `t` pass with `margin·|det|` of slack;
-//! only candidates would need the exact test. The margin here is a plain
+//! only candidates would need the exact test, timed here too (the scalar
+//! `intersect_triangle` on each candidate in position order, as a closest-hit
+//! query would run them). The margin here is a plain
 //! relative slack, not an error bound, so the counts are indicative: a
 //! conservative prefilter needs a bound on the FMA chains and on the rounded
 //! edge planes. Prints, per ray kind of `hemi::bench::rays::scene_rays`, the
@@ -18,7 +20,7 @@
 
 use glam::Vec3;
 use hemi::bench::rays::scene_rays;
-use hemi::geometry::Ray;
+use hemi::geometry::{intersect_triangle, Ray, RayPrecomp};
 use hemi::render::PreparedScene;
 use std::time::Instant;
 
@@ -64,13 +66,42 @@ fn bit_mask(f: [bool; L]) -> u32 {
     m(b as u64) | m((b >> 64) as u64) << 8
 }
 
+/// The candidates' exact watertight tests (closest-hit style, in position
+/// order), after the prefilter: how many hit.
 #[inline(never)]
-#[allow(clippy::needless_range_loop)]
+fn prefiltered_exact(groups: &[Planes], tris: &[[Vec3; 3]], r: &Ray, margin: f32) -> u32 {
+    let pre = RayPrecomp::new(r);
+    let mut t_max = r.t_max;
+    let mut hits = 0;
+    for (g, p) in groups.iter().enumerate() {
+        let mut mask = candidate_mask(p, r, margin);
+        while mask != 0 {
+            let lane = mask.trailing_zeros() as usize;
+            mask &= mask - 1;
+            let [p0, p1, p2] = tris[L * g + lane];
+            if let Some(h) = intersect_triangle(&pre, p0, p1, p2, t_max) {
+                t_max = h.t;
+                hits += 1;
+            }
+        }
+    }
+    hits
+}
+
+#[inline(never)]
 fn candidates(groups: &[Planes], r: &Ray, margin: f32) -> u32 {
+    groups
+        .iter()
+        .map(|p| candidate_mask(p, r, margin).count_ones())
+        .sum()
+}
+
+#[inline(always)]
+#[allow(clippy::needless_range_loop)]
+fn candidate_mask(p: &Planes, r: &Ray, margin: f32) -> u32 {
     let (o, dir) = (r.origin, r.dir);
     let fma = f32::mul_add;
-    let mut count = 0;
-    for p in groups {
+    {
         let mut ok = [false; L];
         for i in 0..L {
             let det = fma(p.n[0][i], dir.x, fma(p.n[1][i], dir.y, p.n[2][i] * dir.z));
@@ -97,9 +128,8 @@ fn candidates(groups: &[Planes], r: &Ray, margin: f32) -> u32 {
             let ahead = (tp * s > -m) & (tp * s < r.t_max * det.abs() + m);
             ok[i] = inside & ahead & (det != 0.0);
         }
-        count += (bit_mask(ok) & p.lanes).count_ones();
+        bit_mask(ok) & p.lanes
     }
-    count
 }
 
 fn main() {
@@ -135,6 +165,11 @@ fn main() {
                 .map(|r| candidates(&groups, r, margin) as u64)
                 .sum()
         });
+        let (both_ns, _) = best(&|| {
+            (rays.iter())
+                .map(|r| prefiltered_exact(&groups, &tris, r, margin) as u64)
+                .sum()
+        });
         let (exact_ns, _) = best(&|| {
             (rays.iter())
                 .filter(|r| {
@@ -147,7 +182,7 @@ fn main() {
                 .count() as u64
         });
         println!(
-            "{kind:>7}: prefilter {pre_ns:5.1} ns/ray, {:.2} candidates/ray; exact flat test {exact_ns:5.1} ns/ray",
+            "{kind:>7}: prefilter {pre_ns:5.1} ns/ray, {:.2} candidates/ray, with their scalar exact tests {both_ns:5.1}; exact flat test {exact_ns:5.1} ns/ray",
             cands as f64 / rays.len() as f64
         );
     }
