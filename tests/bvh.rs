@@ -434,7 +434,18 @@ fn tiny_scenes_test_every_triangle_where_the_build_has_wide_vectors() {
 
 #[test]
 fn small_soups_match_brute_force() {
-    for (n, seed) in [(2, 1), (3, 2), (9, 3), (17, 4), (100, 5)] {
+    // 32: every query flat; 33 to 64: any hits flat, closest hits walked.
+    for (n, seed) in [
+        (2, 1),
+        (3, 2),
+        (9, 3),
+        (17, 4),
+        (32, 6),
+        (33, 7),
+        (48, 8),
+        (64, 9),
+        (100, 5),
+    ] {
         let hits = check_against_brute(&soup(n, 0.3, seed), 2000, seed);
         assert!(
             hits > 20,
@@ -495,6 +506,8 @@ fn degenerate_extents_match_brute_force() {
 fn axis_aligned_grid_matches_brute_force() {
     // Box faces coincide with triangle planes; axis-aligned rays hit edges exactly.
     assert!(check_against_brute(&axis_grid(6), 4000, 12) > 500);
+    // 54 triangles: any hits by the flat test, closest hits by the walk.
+    assert!(check_against_brute(&axis_grid(3), 4000, 14) > 500);
 }
 
 #[test]
