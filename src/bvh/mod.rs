@@ -83,7 +83,11 @@ pub struct Bvh {
     /// [`flat::FLAT_ANY_MAX`] triangles) and the build has 256-bit vectors
     /// ([`flat::USE_FLAT`]); [`Bvh::intersect`] too where `flat_closest`.
     pub flat: Option<flat::Flat>,
-    /// Whether [`Bvh::intersect`] tests `flat` (at most [`flat::FLAT_MAX`] triangles).
+    /// Whether [`Bvh::intersect`] tests `flat` (at most [`flat::FLAT_MAX`]
+    /// triangles). Stored, although `tri_order.len()` gives it: derived in
+    /// `intersect` on every call, the Cornell box rendered 20 % slower (one
+    /// thread, 6.8–6.9 against 8.3–8.7 M rays/s, twice; the call structure
+    /// unchanged, so likely code layout).
     pub flat_closest: bool,
 }
 
