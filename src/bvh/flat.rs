@@ -9,9 +9,8 @@
 //! cheaper for scenes of at most [`FLAT_MAX`] triangles, or [`FLAT_ANY_MAX`]
 //! for any-hit queries (measured in BENCHMARKS.md) — where the build has
 //! 256-bit vectors ([`USE_FLAT`]; the repository's `.cargo/config.toml`
-//! builds for the host CPU). With the
-//! x86-64 baseline's 128-bit SSE the same loop is slower than the walk, so
-//! there [`super::Bvh`] never makes a `Flat`.
+//! builds for the host CPU). With the x86-64 baseline's 128-bit SSE the same
+//! loop is slower than the walk, so there [`super::Bvh`] never makes a `Flat`.
 //!
 //! Each lane computes exactly what [`crate::geometry::intersect_triangle`]
 //! computes (the same operations in the same order), and a lane with an

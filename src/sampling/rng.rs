@@ -326,11 +326,11 @@ impl<'a> Rng<'a> {
 
     /// The values of the eight dimensions `d0..d0 + 8` (`d0` even), the same
     /// bits as one [`Rng::get`] each, of which the first `2 · pairs` are
-    /// needed (`1 ≤ pairs ≤ 4`; the others are unspecified). The path kernel draws a vertex's values
-    /// in one call, so that the hash rounds of its pairs (or dimensions) run
-    /// side by side in vector lanes instead of one dependent multiply chain
-    /// after another; drawn where each was used, the sampler was ~18 % of a
-    /// Cornell-box sample.
+    /// needed (`1 ≤ pairs ≤ 4`; the others are unspecified). The path kernel
+    /// draws a vertex's values in one call, so that the hash rounds of its
+    /// pairs (or dimensions) run side by side in vector lanes instead of one
+    /// dependent multiply chain after another; drawn where each was used, the
+    /// sampler was ~18 % of a Cornell-box sample.
     #[inline(always)]
     #[allow(clippy::needless_range_loop)] // lane loops, written for the vectoriser
     pub fn dims8(&self, d0: u32, pairs: usize) -> [f32; LANES8] {
