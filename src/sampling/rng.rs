@@ -346,8 +346,12 @@ impl<'a> Rng<'a> {
             }
             Sampler::Sobol => {
                 const PAIRS: usize = LANES8 / 2;
-                let h: [[u32; 4]; PAIRS] =
-                    std::array::from_fn(|k| self.pair_seeds(d0 / 2 + k.min(pairs - 1) as u32));
+                // A loop, not `array::from_fn`, which the compiler may leave
+                // out of line (5 % of a Cornell sample when it did).
+                let mut h = [[0u32; 4]; PAIRS];
+                for k in 0..PAIRS {
+                    h[k] = self.pair_seeds(d0 / 2 + k.min(pairs - 1) as u32);
+                }
                 // One pair per iteration: independent, vectorised.
                 for k in 0..PAIRS {
                     let [x, y] = sobol2_f32_seeded(h[k], self.sample, d0 + 2 * k as u32);
