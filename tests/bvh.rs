@@ -267,26 +267,20 @@ fn check_wide(bvh: &Bvh) {
                 stack.push(child);
                 continue;
             }
-            let groups = &w.tris[child..child + count.div_ceil(4)];
-            assert_eq!(
-                groups
-                    .iter()
-                    .map(|g| g.lanes.count_ones() as usize)
-                    .sum::<usize>(),
-                count
-            );
+            let group = hemi::bvh::wide::GROUP as usize;
+            let groups = &w.tris[child..child + count.div_ceil(group)];
+            assert_eq!(groups.iter().map(|g| g.len as usize).sum::<usize>(), count);
             for g in groups {
-                for l in (0..4).filter(|l| g.lanes >> l & 1 != 0) {
+                assert!(g.len as usize <= group);
+                assert_eq!(g.lanes & !((1u32 << g.len) - 1), 0, "lanes past len");
+                for l in 0..g.len as usize {
                     let k = g.first as usize + l;
                     covered[k] += 1;
                     let t = bvh.tris()[k];
-                    for (v, corner) in t.iter().enumerate() {
-                        assert_eq!(
-                            Vec3::new(g.p[v][0][l], g.p[v][1][l], g.p[v][2][l]),
-                            *corner,
-                            "group lane {l} vs tris[{k}]"
-                        );
-                    }
+                    assert_eq!(g.corners(l), t, "group lane {l} vs tris[{k}]");
+                    // Left untested only where the test can never hit: two equal corners.
+                    let tested = t[0] != t[1] && t[1] != t[2] && t[2] != t[0];
+                    assert_eq!(g.lanes >> l & 1 == 1, tested, "lane {l} of tris[{k}]");
                     assert!(
                         contains(&b, &bounds(&[t])),
                         "wide node {i} lane {lane} vs slot {k}"
@@ -787,48 +781,6 @@ fn slab4_matches_scalar_slab_lane_by_lane() {
                     lane.map(f32::to_bits),
                     want.map(f32::to_bits),
                     "{ray:?} box {b:?} lane {l}"
-                );
-            }
-        }
-    }
-}
-
-#[test]
-fn triangle4_matches_scalar_test_lane_by_lane() {
-    // Random triangles and an axis-aligned grid, whose rays through vertices
-    // and edges make edge functions exactly zero (the f64 path).
-    let mut tris = soup(60, 0.5, 21);
-    tris.extend(axis_grid(2));
-    let pts: Vec<Vec3> = tris.iter().flatten().copied().collect();
-    for ray in lane_rays(&pts, 3000, 3) {
-        let pre = RayPrecomp::new(&ray);
-        let rs = hemi::geometry::RaySplat::new(&pre);
-        for (g, quad) in tris.chunks(4).enumerate() {
-            let lanes = if g % 2 == 0 {
-                (1u32 << quad.len()) - 1
-            } else {
-                0b0101 & ((1 << quad.len()) - 1)
-            };
-            let mut p = [[glam::Vec4::ZERO; 3]; 3];
-            for (l, t) in quad.iter().enumerate() {
-                for (v, corner) in t.iter().enumerate() {
-                    for a in 0..3 {
-                        p[v][a][l] = corner[a];
-                    }
-                }
-            }
-            let h = hemi::geometry::intersect_triangle4(&rs, &p, lanes, ray.t_max);
-            for (l, t) in quad.iter().enumerate() {
-                let want = if lanes >> l & 1 != 0 {
-                    intersect_triangle(&pre, t[0], t[1], t[2], ray.t_max)
-                } else {
-                    None
-                };
-                let got = (h.mask >> l & 1 != 0).then(|| (h.t[l], h.b1[l], h.b2[l]));
-                assert_eq!(
-                    got.map(|(t, b1, b2)| [t, b1, b2].map(f32::to_bits)),
-                    want.map(|w| [w.t, w.b1, w.b2].map(f32::to_bits)),
-                    "{ray:?} triangle {t:?}"
                 );
             }
         }

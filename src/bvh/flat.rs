@@ -15,11 +15,14 @@
 //! Each lane computes exactly what [`crate::geometry::intersect_triangle`]
 //! computes (the same operations in the same order), and a lane with an
 //! edge function of exactly zero is re-tested by that scalar test, with its
-//! f64 recomputation (as [`crate::geometry::intersect_triangle4`] re-tests
-//! its whole group).
-//! So `t` and the barycentrics are those of the walk bit for bit; among
-//! triangles at exactly the same `t` the flat test keeps the lowest
+//! f64 recomputation.
+//! So `t` and the barycentrics are those of the scalar test bit for bit;
+//! among triangles at exactly the same `t` the flat test keeps the lowest
 //! position in `tri_order`, where the walk keeps the first it visits.
+//!
+//! The group type is generic in its lane count: the wide tree's leaves
+//! ([`super::wide::Tri8`]) hold their triangles in groups of 8 and test them
+//! with the same loop ([`TriGroup::closest`], [`TriGroup::any`]).
 //!
 //! The GPU has no twin of this: testing every triangle in
 //! `shaders/trace_bvh.glsl` gained nothing on lavapipe (BENCHMARKS.md).
@@ -55,20 +58,28 @@ pub const FLAT_ANY_MAX: usize = 64;
 /// and the test loses to the walk.
 pub const USE_FLAT: bool = cfg!(target_feature = "avx2");
 
-/// Sixteen triangles in SoA order, `p[vertex][axis][lane]`: lane `i` of
-/// group `g` is the triangle at position `LANES·g + i` of `tri_order`.
-/// Lanes past the last triangle are zero and not in `lanes`; so is a
-/// triangle with two equal corners, which the watertight test never hits
-/// (one edge function is then exactly zero and the other two exact
-/// negatives of each other), and which would otherwise send its lane to
-/// the scalar test on every ray.
+/// Up to `N` triangles at consecutive positions of `tri_order`, in SoA
+/// order, `p[vertex][axis][lane]`: lane `i` is the triangle at position
+/// `first + i`. Lanes past the last triangle are zero and not in `lanes`;
+/// so is a triangle with two equal corners, which the watertight test never
+/// hits (one edge function is then exactly zero and the other two exact
+/// negatives of each other), and which would otherwise send its lane to the
+/// scalar test on every ray. [`Flat`] keeps groups of [`LANES`]; the wide
+/// tree's leaves ([`super::wide::Tri8`]) groups of 8.
 #[derive(Clone, Debug, PartialEq)]
 #[repr(C, align(64))]
-pub struct Tri16 {
-    pub p: [[[f32; LANES]; 3]; 3],
+pub struct TriGroup<const N: usize> {
+    pub p: [[[f32; N]; 3]; 3],
+    /// Position in `tri_order` of lane 0.
+    pub first: u32,
+    /// How many positions the group holds (lanes `0..len`), tested or not.
+    pub len: u32,
     /// Bit mask of the lanes tested.
     pub lanes: u32,
 }
+
+/// A group of [`Flat`].
+pub type Tri16 = TriGroup<LANES>;
 
 /// Every triangle of a scene, in `tri_order` order, in groups of [`LANES`].
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -83,11 +94,11 @@ pub type FlatHit = (usize, f32, f32, f32);
 /// `t_scaled / det` and its barycentrics `v / det`, `w / det`, computed by
 /// [`GroupHits::finish`] only for the few lanes in `mask` (a vector division
 /// of every lane cost more than the scalar ones of the candidates).
-struct GroupHits {
-    t_scaled: [f32; LANES],
-    det: [f32; LANES],
-    v: [f32; LANES],
-    w: [f32; LANES],
+struct GroupHits<const N: usize> {
+    t_scaled: [f32; N],
+    det: [f32; N],
+    v: [f32; N],
+    w: [f32; N],
     /// Lanes that pass every test of the scalar one up to its division: a
     /// hit if the rounded `t` also lies in `0 < t < t_max`.
     mask: u32,
@@ -95,27 +106,75 @@ struct GroupHits {
     zero: u32,
 }
 
+impl<const N: usize> TriGroup<N> {
+    /// The group of the triangles `corners(tri_order[pos])` at positions
+    /// `first..first + ids.len()`, where `ids = tri_order[first..]` (at most `N`).
+    pub fn new(corners: impl Fn(usize) -> [Vec3; 3], first: usize, ids: &[u32]) -> TriGroup<N> {
+        assert!(ids.len() <= N && N <= 32);
+        let mut p = [[[0.0f32; N]; 3]; 3];
+        let mut lanes = 0;
+        for (lane, &id) in ids.iter().enumerate() {
+            let c = corners(id as usize);
+            if c[0] != c[1] && c[1] != c[2] && c[2] != c[0] {
+                lanes |= 1 << lane;
+            }
+            for (v, corner) in c.iter().enumerate() {
+                for a in 0..3 {
+                    p[v][a][lane] = corner[a];
+                }
+            }
+        }
+        TriGroup {
+            p,
+            first: first as u32,
+            len: ids.len() as u32,
+            lanes,
+        }
+    }
+
+    /// The hit in this group with the least `t` in `0 < t < t_max` (the
+    /// lowest position on ties).
+    #[inline(always)]
+    pub fn closest(&self, pre: &RayPrecomp, t_max: f32) -> Option<FlatHit> {
+        // Made here rather than returned from a helper, which copied the
+        // 256 bytes of hits out (3.7 % of a Cornell-box sample, measured).
+        let mut h = test_group(pre, self, t_max);
+        h.rescue_zeros(pre, self, t_max);
+        let mut best = None;
+        let mut t_max = t_max;
+        // The least `t`, the lowest lane on ties (lanes ascending, `<`).
+        for lane in lanes_of(h.mask) {
+            if let Some((t, b1, b2)) = h.finish(lane, t_max) {
+                t_max = t;
+                best = Some((self.first as usize + lane, t, b1, b2));
+            }
+        }
+        best
+    }
+
+    /// The lowest position in this group of a triangle hit with `0 < t < t_max`.
+    #[inline(always)]
+    pub fn any(&self, pre: &RayPrecomp, t_max: f32) -> Option<usize> {
+        let mut h = test_group(pre, self, t_max);
+        h.rescue_zeros(pre, self, t_max);
+        lanes_of(h.mask)
+            .find(|&l| h.finish(l, t_max).is_some())
+            .map(|lane| self.first as usize + lane)
+    }
+
+    /// The corners of the triangle in `lane`.
+    pub fn corners(&self, lane: usize) -> [Vec3; 3] {
+        [0, 1, 2].map(|v| Vec3::new(self.p[v][0][lane], self.p[v][1][lane], self.p[v][2][lane]))
+    }
+}
+
 impl Flat {
     /// The groups of the triangles `corners(tri_order[pos])`, `pos` ascending.
     pub fn new(corners: impl Fn(usize) -> [Vec3; 3], tri_order: &[u32]) -> Flat {
         let groups = tri_order
             .chunks(LANES)
-            .map(|ids| {
-                let mut p = [[[0.0f32; LANES]; 3]; 3];
-                let mut lanes = 0;
-                for (lane, &id) in ids.iter().enumerate() {
-                    let c = corners(id as usize);
-                    if c[0] != c[1] && c[1] != c[2] && c[2] != c[0] {
-                        lanes |= 1 << lane;
-                    }
-                    for (v, corner) in c.iter().enumerate() {
-                        for a in 0..3 {
-                            p[v][a][lane] = corner[a];
-                        }
-                    }
-                }
-                Tri16 { p, lanes }
-            })
+            .enumerate()
+            .map(|(g, ids)| Tri16::new(&corners, LANES * g, ids))
             .collect();
         Flat { groups }
     }
@@ -125,17 +184,10 @@ impl Flat {
     pub fn closest(&self, pre: &RayPrecomp, t_max: f32) -> Option<FlatHit> {
         let mut best = None;
         let mut t_max = t_max;
-        for (g, group) in self.groups.iter().enumerate() {
-            let mut h = test16(pre, group, t_max);
-            if h.zero != 0 {
-                h.rescue(pre, group, t_max);
-            }
-            // The least `t`, the lowest lane on ties (lanes ascending, `<`).
-            for lane in lanes_of(h.mask) {
-                if let Some((t, b1, b2)) = h.finish(lane, t_max) {
-                    t_max = t;
-                    best = Some((LANES * g + lane, t, b1, b2));
-                }
+        for group in &self.groups {
+            if let Some(hit) = group.closest(pre, t_max) {
+                t_max = hit.1;
+                best = Some(hit);
             }
         }
         best
@@ -144,20 +196,11 @@ impl Flat {
     /// The lowest position of a triangle hit with `0 < t < t_max`, if any.
     #[inline]
     pub fn any(&self, pre: &RayPrecomp, t_max: f32) -> Option<usize> {
-        for (g, group) in self.groups.iter().enumerate() {
-            let mut h = test16(pre, group, t_max);
-            if h.zero != 0 {
-                h.rescue(pre, group, t_max);
-            }
-            if let Some(lane) = lanes_of(h.mask).find(|&l| h.finish(l, t_max).is_some()) {
-                return Some(LANES * g + lane);
-            }
-        }
-        None
+        self.groups.iter().find_map(|g| g.any(pre, t_max))
     }
 }
 
-impl GroupHits {
+impl<const N: usize> GroupHits<N> {
     /// The end of the scalar test in `lane`: `(t, b1, b2)` if the rounded
     /// `t` lies in `0 < t < t_max`.
     #[inline(always)]
@@ -167,13 +210,21 @@ impl GroupHits {
         (t > 0.0 && t < t_max).then(|| (t, self.v[lane] * inv_det, self.w[lane] * inv_det))
     }
 
+    /// [`GroupHits::rescue`] where some lane needs it.
+    #[inline(always)]
+    fn rescue_zeros(&mut self, pre: &RayPrecomp, g: &TriGroup<N>, t_max: f32) {
+        if self.zero != 0 {
+            self.rescue(pre, g, t_max);
+        }
+    }
+
     /// Replaces the lanes with a zero edge function by the scalar test's
     /// answer, stored with `det = 1` so that [`GroupHits::finish`] returns it
     /// unchanged (`x / 1 = x·1 = x` exactly).
     #[cold]
-    fn rescue(&mut self, pre: &RayPrecomp, g: &Tri16, t_max: f32) {
+    fn rescue(&mut self, pre: &RayPrecomp, g: &TriGroup<N>, t_max: f32) {
         for lane in lanes_of(self.zero) {
-            let [p0, p1, p2] = corners_of(g, lane);
+            let [p0, p1, p2] = g.corners(lane);
             match intersect_triangle(pre, p0, p1, p2, t_max) {
                 Some(s) => {
                     self.mask |= 1 << lane;
@@ -198,10 +249,6 @@ fn lanes_of(mut mask: u32) -> impl Iterator<Item = usize> {
     })
 }
 
-fn corners_of(g: &Tri16, lane: usize) -> [Vec3; 3] {
-    [0, 1, 2].map(|v| Vec3::new(g.p[v][0][lane], g.p[v][1][lane], g.p[v][2][lane]))
-}
-
 /// Lane `i`'s flag as bit `i`. Packed bit by bit, the flags cost some thirty
 /// instructions per mask (the compiler extracts every byte); here each eight
 /// flags, as bytes of 0 or 1, are gathered into one byte by a multiply whose
@@ -211,9 +258,14 @@ fn corners_of(g: &Tri16, lane: usize) -> [Vec3; 3] {
 /// brings 512-bit instructions into the loop, and on this machine they slow
 /// every vector instruction around them: −10 to −20 %, measured.)
 #[inline(always)]
-fn bit_mask(flags: [bool; LANES]) -> u32 {
+fn bit_mask<const N: usize>(flags: [bool; N]) -> u32 {
     const GATHER: u64 = 0x0102_0408_1020_4080;
-    let bytes = u128::from_le_bytes(flags.map(u8::from));
+    const { assert!(N == 8 || N == 16) };
+    let mut bytes = [0u8; 16];
+    for i in 0..N {
+        bytes[i] = u8::from(flags[i]);
+    }
+    let bytes = u128::from_le_bytes(bytes);
     let byte_mask = |x: u64| (x.wrapping_mul(GATHER) >> 56) as u32;
     byte_mask(bytes as u64) | byte_mask((bytes >> 64) as u64) << 8
 }
@@ -222,7 +274,7 @@ fn bit_mask(flags: [bool; LANES]) -> u32 {
 /// same operations in the same order, written lane by lane without branches
 /// so that the compiler vectorises the loop.
 #[inline(always)]
-fn test16(pre: &RayPrecomp, g: &Tri16, t_max: f32) -> GroupHits {
+fn test_group<const N: usize>(pre: &RayPrecomp, g: &TriGroup<N>, t_max: f32) -> GroupHits<N> {
     let (kx, ky, kz) = (pre.kx, pre.ky, pre.kz);
     let o = pre.origin.to_array();
     let (ox, oy, oz) = (o[kx], o[ky], o[kz]);
@@ -231,13 +283,13 @@ fn test16(pre: &RayPrecomp, g: &Tri16, t_max: f32) -> GroupHits {
     let (p0x, p0y, p0z) = (&p[0][kx], &p[0][ky], &p[0][kz]);
     let (p1x, p1y, p1z) = (&p[1][kx], &p[1][ky], &p[1][kz]);
     let (p2x, p2y, p2z) = (&p[2][kx], &p[2][ky], &p[2][kz]);
-    let mut on_edge = [false; LANES];
-    let mut hit = [false; LANES];
-    let mut t_scaled = [0.0; LANES];
-    let mut dets = [0.0; LANES];
-    let mut vs = [0.0; LANES];
-    let mut ws = [0.0; LANES];
-    for i in 0..LANES {
+    let mut on_edge = [false; N];
+    let mut hit = [false; N];
+    let mut t_scaled = [0.0; N];
+    let mut dets = [0.0; N];
+    let mut vs = [0.0; N];
+    let mut ws = [0.0; N];
+    for i in 0..N {
         let (az, bz, cz) = (p0z[i] - oz, p1z[i] - oz, p2z[i] - oz);
         let ax = (p0x[i] - ox) - sx * az;
         let ay = (p0y[i] - oy) - sy * az;
@@ -377,7 +429,7 @@ mod tests {
 
     #[test]
     fn flat_test_is_the_scalar_test_over_every_triangle() {
-        let (mut hits, mut rescued) = (0, 0);
+        let (mut hits, mut rescued, mut rescued8) = (0, 0, 0);
         for (n, seed) in [(1, 1), (5, 2), (16, 3), (17, 4), (32, 5), (45, 6), (64, 7)] {
             let tris = scene(n, seed);
             // A permutation, as `tri_order` is (7 is prime to every `n` here).
@@ -387,6 +439,12 @@ mod tests {
             assert!(sorted.iter().copied().eq(0..n as u32), "n = {n}");
             let flat = Flat::new(|i| tris[i], &order);
             assert_eq!(flat.groups.len(), n.div_ceil(LANES));
+            // The wide tree's leaf groups: 8 lanes, one after the other.
+            let eights: Vec<TriGroup<8>> = order
+                .chunks(8)
+                .enumerate()
+                .map(|(g, ids)| TriGroup::new(|i| tris[i], 8 * g, ids))
+                .collect();
             for ray in rays(&tris, 3000, seed) {
                 let pre = RayPrecomp::new(&ray);
                 let (closest, first) = brute(&tris, &order, &ray);
@@ -396,24 +454,48 @@ mod tests {
                     "{ray:?}"
                 );
                 assert_eq!(flat.any(&pre, ray.t_max), first, "{ray:?}");
+                let mut t_max = ray.t_max;
+                let mut best = None;
+                for g in &eights {
+                    if let Some(h) = g.closest(&pre, t_max) {
+                        (t_max, best) = (h.1, Some(h));
+                    }
+                }
+                assert_eq!(bits(best), bits(closest), "8 lanes: {ray:?}");
+                let any8 = eights.iter().find_map(|g| g.any(&pre, ray.t_max));
+                assert_eq!(any8, first, "8 lanes: {ray:?}");
                 hits += closest.is_some() as usize;
                 rescued += flat
                     .groups
                     .iter()
-                    .filter(|g| test16(&pre, g, ray.t_max).zero != 0)
+                    .filter(|g| test_group(&pre, g, ray.t_max).zero != 0)
                     .count();
+                rescued8 += eights
+                    .iter()
+                    .filter(|g| test_group(&pre, g, ray.t_max).zero != 0)
+                    .count();
+            }
+            // Every position is held once, tested or not.
+            for g in &eights {
+                for lane in 0..g.len as usize {
+                    let id = order[g.first as usize + lane] as usize;
+                    assert_eq!(g.corners(lane), tris[id]);
+                }
             }
         }
         // The rays must reach both paths: vector lanes and the scalar rescue.
         assert!(hits > 5000, "{hits} hits");
         assert!(rescued > 500, "{rescued} groups rescued");
+        assert!(rescued8 > 500, "{rescued8} groups of 8 rescued");
     }
 
     #[test]
     fn bit_mask_puts_lane_i_at_bit_i() {
         for m in 0..=u16::MAX as u32 {
-            let flags = std::array::from_fn(|i| m >> i & 1 == 1);
+            let flags: [bool; 16] = std::array::from_fn(|i| m >> i & 1 == 1);
             assert_eq!(bit_mask(flags), m);
+            let low: [bool; 8] = std::array::from_fn(|i| flags[i]);
+            assert_eq!(bit_mask(low), m & 0xff);
         }
     }
 

@@ -36,7 +36,7 @@ pub mod wide;
 pub use build::{BuildParams, C_ISECT, C_TRAV, MAX_LEAF_SIZE};
 pub use node::Node;
 pub use traverse::Hit;
-pub use wide::{Node4, Tri4, Wide};
+pub use wide::{Node4, Tri8, Wide};
 
 use glam::Vec3;
 use rayon::prelude::*;
@@ -154,9 +154,8 @@ impl Bvh {
         self.tris.get_or_init(|| {
             let mut out = vec![[Vec3::ZERO; 3]; self.tri_order.len()];
             for g in &self.wide.tris {
-                for lane in (0..4).filter(|l| g.lanes >> l & 1 != 0) {
-                    out[g.first as usize + lane] = [0, 1, 2]
-                        .map(|v| Vec3::new(g.p[v][0][lane], g.p[v][1][lane], g.p[v][2][lane]));
+                for lane in 0..g.len as usize {
+                    out[g.first as usize + lane] = g.corners(lane);
                 }
             }
             out

@@ -26,9 +26,9 @@
 use super::build::DEPTH_LIMIT;
 use super::flat::Flat;
 use super::node::Node;
-use super::wide::{Tri4, GROUP, WIDTH};
+use super::wide::{Tri8, GROUP, WIDTH};
 use super::Bvh;
-use crate::geometry::{intersect_triangle, intersect_triangle4, Ray, RayPrecomp, RaySplat};
+use crate::geometry::{intersect_triangle, Ray, RayPrecomp, RaySplat};
 use std::ops::ControlFlow;
 
 /// Binary traversal stack entries. Each level pushes at most one node and
@@ -119,11 +119,9 @@ impl Closest {
     #[inline(always)]
     fn leaf4(&mut self, bvh: &Bvh, rs: &RaySplat, group: usize, count: usize) -> LeafFlow {
         for g in groups(bvh, group, count) {
-            let h = intersect_triangle4(rs, &g.p, g.lanes, self.t);
-            if let Some(lane) = h.nearest() {
-                let pick = |v: glam::Vec4| v.to_array()[lane];
-                self.t = pick(h.t);
-                self.best = Some((g.first as usize + lane, pick(h.b1), pick(h.b2)));
+            if let Some((pos, t, b1, b2)) = g.closest(&rs.pre, self.t) {
+                self.t = t;
+                self.best = Some((pos, b1, b2));
             }
         }
         ControlFlow::Continue(self.t)
@@ -141,7 +139,7 @@ impl Closest {
 
 /// The groups of a wide leaf of `count` triangles starting at `wide.tris[group]`.
 #[inline(always)]
-fn groups(bvh: &Bvh, group: usize, count: usize) -> &[Tri4] {
+fn groups(bvh: &Bvh, group: usize, count: usize) -> &[Tri8] {
     &bvh.wide.tris[group..group + count.div_ceil(GROUP as usize)]
 }
 
@@ -179,10 +177,9 @@ impl AnyHit {
     /// `wide.tris[group]` (the lowest lane of the first group hit).
     #[inline(always)]
     fn leaf4(&mut self, bvh: &Bvh, rs: &RaySplat, group: usize, count: usize) -> LeafFlow {
-        self.found = groups(bvh, group, count).iter().find_map(|g| {
-            let m = intersect_triangle4(rs, &g.p, g.lanes, self.t_max).mask;
-            (m != 0).then(|| g.first as usize + m.trailing_zeros() as usize)
-        });
+        self.found = groups(bvh, group, count)
+            .iter()
+            .find_map(|g| g.any(&rs.pre, self.t_max));
         self.flow()
     }
 

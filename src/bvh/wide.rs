@@ -12,43 +12,39 @@
 //! own two children until it has four (or only leaves are left): the
 //! children most rays enter are the ones worth opening. A binary subtree of
 //! at most [`GROUP`] triangles becomes one leaf lane: its triangles are
-//! contiguous in leaf order, and one 4-wide triangle test
-//! ([`crate::geometry::intersect_triangle4`]) costs about what testing the
-//! boxes below it would. Leaf triangles are copied into [`Tri4`] groups (SoA,
-//! four consecutive leaf positions each), so the test loads whole vectors and
-//! the ray's axis permutation picks rows instead of shuffling lanes. Leaves
-//! keep their positions in `Bvh::tri_order`, so a hit's triangle numbering is
-//! the same on every traversal.
+//! contiguous in leaf order, and one 8-wide triangle test (the flat test's,
+//! [`super::flat::TriGroup`]) costs less than opening the nodes below it
+//! would. Leaf triangles are copied into [`Tri8`] groups (SoA, eight
+//! consecutive leaf positions each), so the test loads whole vectors and the
+//! ray's axis permutation picks rows instead of shuffling lanes. Leaves keep
+//! their positions in `Bvh::tri_order`, so a hit's triangle numbering is the
+//! same on every traversal.
 //!
 //! Every wide node's children sit at least one binary level below it, so the
 //! wide tree is no deeper than the binary one ([`super::build::DEPTH_LIMIT`]).
 
+use super::flat::TriGroup;
 use super::node::Node;
-use crate::geometry::Tri4Verts;
-use glam::{Vec3, Vec4};
+use glam::Vec3;
 
 /// Children per wide node.
 pub const WIDTH: usize = 4;
-/// Triangles per [`Tri4`] group; binary subtrees this small become one leaf lane.
-pub const GROUP: u32 = 4;
+/// Triangles per [`Tri8`] group; binary subtrees this small become one leaf
+/// lane. Against leaf lanes of at most 4 triangles in 4-wide groups, on
+/// `hemi bench`'s ray sets, one thread (BENCHMARKS.md, "Since 5b85c30"):
+/// ToyCar's camera, bounce and shadow rays +10 %, +10 %, +12 %, the
+/// multi-light box's camera and bounce rays +19 % and +26 %. Lanes of up to
+/// 16 triangles (two groups) made that box's camera rays 27 % slower.
+pub const GROUP: u32 = 8;
 
-/// Up to four consecutive leaf triangles, SoA (`p[vertex][axis]`, one lane
-/// each), for [`crate::geometry::intersect_triangle4`]. 160 bytes.
-#[repr(C, align(16))]
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Tri4 {
-    pub p: Tri4Verts,
-    /// Position in `tri_order` of lane 0; lane `i` is position `first + i`.
-    pub first: u32,
-    /// Bit mask of the lanes in use (the unused ones are zero).
-    pub lanes: u32,
-}
+/// Up to eight consecutive leaf triangles (the flat test's group type). 320 bytes.
+pub type Tri8 = TriGroup<{ GROUP as usize }>;
 
 /// The CPU's tree: wide nodes (root at 0) and the leaf triangle groups.
 #[derive(Clone, Debug, Default)]
 pub struct Wide {
     pub nodes: Vec<Node4>,
-    pub tris: Vec<Tri4>,
+    pub tris: Vec<Tri8>,
 }
 
 /// Four child boxes in SoA order (`lo[axis][lane]`) and what each child is.
@@ -137,22 +133,8 @@ pub fn collapse(
         w
     };
     let group = |&(first, n): &(u32, u32)| {
-        let mut p = [[Vec4::ZERO; 3]; 3];
-        for (lane, &id) in tri_order[first as usize..(first + n) as usize]
-            .iter()
-            .enumerate()
-        {
-            for (v, corner) in corners(id as usize).iter().enumerate() {
-                for a in 0..3 {
-                    p[v][a][lane] = corner[a];
-                }
-            }
-        }
-        Tri4 {
-            p,
-            first,
-            lanes: (1 << n) - 1,
-        }
+        let ids = &tri_order[first as usize..(first + n) as usize];
+        Tri8::new(corners, first as usize, ids)
     };
     Wide {
         nodes: super::par_map(&shape.wide, node4),

@@ -136,18 +136,16 @@ impl RayPrecomp {
     }
 }
 
-/// A ray's constants splatted across four lanes, for testing four boxes
-/// ([`RaySplat::slab4`]) or four triangles ([`intersect_triangle4`]) at once,
-/// as the 4-wide BVH of `crate::bvh::wide` does.
+/// A ray's constants splatted across four lanes, for testing four boxes at
+/// once ([`RaySplat::slab4`]), as the 4-wide BVH of `crate::bvh::wide` does
+/// (its leaves' triangles take the flat test's groups, `crate::bvh::flat`).
 #[derive(Clone, Copy, Debug)]
 pub struct RaySplat {
-    /// The scalar constants, for the lanes that need the scalar test.
+    /// The scalar constants, for the triangle tests.
     pub pre: RayPrecomp,
     /// `origin[axis]` in every lane.
     pub origin: [Vec4; 3],
     pub inv_dir: [Vec4; 3],
-    /// The shear of the watertight test, `(sx, sy, sz)`.
-    pub shear: [Vec4; 3],
 }
 
 impl RaySplat {
@@ -157,7 +155,6 @@ impl RaySplat {
             pre: *r,
             origin: [0, 1, 2].map(|a| Vec4::splat(r.origin[a])),
             inv_dir: [0, 1, 2].map(|a| Vec4::splat(r.inv_dir[a])),
-            shear: [r.sx, r.sy, r.sz].map(Vec4::splat),
         }
     }
 
@@ -252,111 +249,6 @@ pub fn intersect_triangle(
         b1: v * inv_det,
         b2: w * inv_det,
     })
-}
-
-/// Four triangles in SoA order for [`intersect_triangle4`]: `p[vertex][axis]`
-/// holds that coordinate of each lane's triangle.
-pub type Tri4Verts = [[Vec4; 3]; 3];
-
-/// What [`intersect_triangle4`] found: per lane `t` (`+∞` in the lanes not
-/// hit) and the barycentrics of vertices 1 and 2, and the mask of the lanes hit.
-#[derive(Clone, Copy, Debug)]
-pub struct TriHits4 {
-    pub t: Vec4,
-    pub b1: Vec4,
-    pub b2: Vec4,
-    pub mask: u32,
-}
-
-impl TriHits4 {
-    /// The lane with the least `t` among those hit (the lowest on ties, as a
-    /// scalar loop over the lanes would keep), if any.
-    #[inline(always)]
-    pub fn nearest(&self) -> Option<usize> {
-        if self.mask == 0 {
-            return None;
-        }
-        let least = self.t.cmpeq(Vec4::splat(self.t.min_element())).bitmask() & self.mask;
-        Some(least.trailing_zeros() as usize)
-    }
-}
-
-/// The vector mask of each 4-bit lane mask.
-const LANE_MASKS: [glam::BVec4A; 16] = {
-    let mut m = [glam::BVec4A::FALSE; 16];
-    let mut i = 0;
-    while i < 16 {
-        m[i] = glam::BVec4A::new(i & 1 != 0, i & 2 != 0, i & 4 != 0, i & 8 != 0);
-        i += 1;
-    }
-    m
-};
-
-/// [`intersect_triangle`] for the four triangles `p`, of which the lanes in
-/// the bit mask `lanes` count. Every lane computes exactly what the scalar
-/// test computes (the same operations in the same order, so the same `t` and
-/// barycentrics, bit for bit); where an edge function of some lane is exactly
-/// zero, the scalar test (with its f64 recomputation) takes over for the four.
-#[inline(always)]
-pub fn intersect_triangle4(r: &RaySplat, p: &Tri4Verts, lanes: u32, t_max: f32) -> TriHits4 {
-    let (kx, ky, kz) = (r.pre.kx, r.pre.ky, r.pre.kz);
-    let [sx, sy, sz] = r.shear;
-    let rel = |v: usize, k: usize| p[v][k] - r.origin[k];
-    let (az, bz, cz) = (rel(0, kz), rel(1, kz), rel(2, kz));
-    let ax = rel(0, kx) - sx * az;
-    let ay = rel(0, ky) - sy * az;
-    let bx = rel(1, kx) - sx * bz;
-    let by = rel(1, ky) - sy * bz;
-    let cx = rel(2, kx) - sx * cz;
-    let cy = rel(2, ky) - sy * cz;
-    let u = cx * by - cy * bx;
-    let v = ax * cy - ay * cx;
-    let w = bx * ay - by * ax;
-    let zero = Vec4::ZERO;
-    if (u.cmpeq(zero) | v.cmpeq(zero) | w.cmpeq(zero)).bitmask() & lanes != 0 {
-        return intersect_triangle4_scalar(r, p, lanes, t_max);
-    }
-    let outside = (u.cmplt(zero) | v.cmplt(zero) | w.cmplt(zero))
-        & (u.cmpgt(zero) | v.cmpgt(zero) | w.cmpgt(zero));
-    let det = u + v + w;
-    let t_scaled = u * (sz * az) + v * (sz * bz) + w * (sz * cz);
-    let range = Vec4::splat(t_max) * det;
-    let behind = (det.cmplt(zero) & (t_scaled.cmpge(zero) | t_scaled.cmplt(range)))
-        | (det.cmpgt(zero) & (t_scaled.cmple(zero) | t_scaled.cmpgt(range)));
-    let inv_det = Vec4::ONE / det;
-    let t = t_scaled * inv_det;
-    let inside = t.cmpgt(zero) & t.cmplt(Vec4::splat(t_max));
-    let miss = outside | det.cmpeq(zero) | behind;
-    let mask = (inside.bitmask() & !miss.bitmask()) & lanes;
-    let hit = inside & !miss & LANE_MASKS[lanes as usize & 15];
-    TriHits4 {
-        t: Vec4::select(hit, t, Vec4::INFINITY),
-        b1: v * inv_det,
-        b2: w * inv_det,
-        mask,
-    }
-}
-
-/// [`intersect_triangle4`] lane by lane with the scalar test.
-#[cold]
-fn intersect_triangle4_scalar(r: &RaySplat, p: &Tri4Verts, lanes: u32, t_max: f32) -> TriHits4 {
-    let mut out = TriHits4 {
-        t: Vec4::INFINITY,
-        b1: Vec4::ZERO,
-        b2: Vec4::ZERO,
-        mask: 0,
-    };
-    for lane in (0..4).filter(|l| lanes >> l & 1 != 0) {
-        let [p0, p1, p2] =
-            [0, 1, 2].map(|v| Vec3::new(p[v][0][lane], p[v][1][lane], p[v][2][lane]));
-        if let Some(h) = intersect_triangle(&r.pre, p0, p1, p2, t_max) {
-            out.t[lane] = h.t;
-            out.b1[lane] = h.b1;
-            out.b2[lane] = h.b2;
-            out.mask |= 1 << lane;
-        }
-    }
-    out
 }
 
 /// Unit roundoff of f32, `u = 2⁻²⁴`.
