@@ -29,9 +29,8 @@ fn main() {
         .and_then(|s| s.parse().ok())
         .unwrap_or(200_000);
     let ps = PreparedScene::new(hemi::scene::builtin::cornell_box());
-    let s = &ps.scene;
-    let tris: Vec<[Vec3; 3]> = (0..s.indices.len())
-        .map(|i| s.indices[i].map(|v| Vec3::from(s.positions[v as usize])))
+    let tris: Vec<[Vec3; 3]> = (0..ps.scene.triangle_count())
+        .map(|i| ps.scene.triangle(i))
         .collect();
     // The plane n·x = d of each triangle.
     let planes: Vec<(DVec3, f64)> = tris
