@@ -455,3 +455,87 @@ fn sobol_sampler_is_unbiased_and_beats_independent_samples_at_equal_spp() {
         "sobol MSE {sob:.3e} not below independent {ind:.3e} / 1.25"
     );
 }
+
+/// The CPU renderer runs a pixel's samples eight at a time, side by side
+/// (`cpu::packet`); each lane must still compute exactly the one-path
+/// kernel's sample. Its per-pixel sums must equal those of `trace_path` over
+/// the same pixels and samples: the per-sample values are the same f32 bits,
+/// so only the f64 sums' grouping over passes may differ (~1e-16 relative),
+/// while one value off by one f32 ulp in one lane moves a sum by ≥ ~4e-9. The sample
+/// count 13 leaves the last group of lanes part-empty; 20×12 leaves partial
+/// tiles; the scenes cover NEE with the light CDF, MIS with the contribution
+/// pick, both samplers, textures with a sky, and a depth limit.
+#[test]
+fn eight_lane_tiles_equal_the_one_path_kernel() {
+    use hemi::render::Backend;
+    use hemi::sampling::Sampler;
+    let textured = common::gltf::sample("BoxTextured/glTF/BoxTextured.gltf");
+    let load = |p: &std::path::Path| {
+        hemi::scene::gltf::load(p, &Default::default()).expect("BoxTextured loads")
+    };
+    let cases: Vec<(&str, hemi::scene::Scene, RenderSettings)> = vec![
+        (
+            "cornell, sobol",
+            builtin::cornell_box(),
+            settings(20, 12, 13, 3),
+        ),
+        (
+            "cornell, independent, depth 3",
+            builtin::cornell_box(),
+            RenderSettings {
+                sampler: Sampler::Independent,
+                max_depth: 3,
+                ..settings(20, 12, 13, 4)
+            },
+        ),
+        (
+            "multi-light, MIS, contribution pick",
+            builtin::cornell_multilight(),
+            RenderSettings {
+                estimator: Estimator::Mis.into(),
+                light_pick: LightPick::Contribution,
+                ..settings(20, 12, 13, 5)
+            },
+        ),
+        (
+            "textured box under a sky",
+            load(&textured),
+            RenderSettings {
+                sky: Some([1.0, 0.9, 0.8]),
+                ..settings(20, 12, 13, 6)
+            },
+        ),
+    ];
+    for (name, scene, s) in cases {
+        let s = RenderSettings {
+            backend: Backend::Cpu,
+            threads: Some(2),
+            ..s
+        };
+        let ps = prepared(scene);
+        let acc = render_acc(&ps, &s);
+        assert_eq!(acc.spp, s.spp);
+        let mut kp = hemi::render::kernel_params(&ps, &s);
+        kp.spec = hemi::specialize::Specialization::for_scene(&ps, &kp, s.skips);
+        let mut counts = hemi::cpu::kernel::RayCounts::default();
+        let mut worst = 0f64;
+        for y in 0..s.height {
+            for x in 0..s.width {
+                let mut sum = glam::DVec3::ZERO;
+                for sample in 0..s.spp {
+                    let v = hemi::cpu::kernel::trace_path(&ps, &kp, x, y, sample, &mut counts);
+                    sum += v.as_dvec3();
+                }
+                let got = glam::DVec3::from(acc.sum[(y * s.width + x) as usize]);
+                let diff = (got - sum).abs().max_element() / (sum.abs().max_element() + 1e-3);
+                worst = worst.max(diff);
+            }
+        }
+        println!("{name}: largest relative difference {worst:.2e}");
+        assert!(counts.total() > 0);
+        assert!(
+            worst < 1e-12,
+            "{name}: the tiles differ from trace_path by {worst:e}"
+        );
+    }
+}

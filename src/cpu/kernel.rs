@@ -24,6 +24,7 @@
 //! [`path_kernel`] / `cpu::render`'s `TILE_KERNELS` pick the monomorphised copy once per
 //! render. `S = 0` is the general kernel.
 
+use crate::bvh::Hit;
 use crate::geometry::{offset_ray_origin, shadow_ray_to, spawn_point, surface_point, Ray};
 use crate::lights::{Light, LightPick};
 use crate::render::PreparedScene;
@@ -198,7 +199,7 @@ pub fn camera_ray(ps: &PreparedScene, p: &KernelParams, x: u32, y: u32, rng: &Rn
 
 /// [`camera_ray`] with the jitter (dimensions `PIXEL_X`, `PIXEL_Y`) given.
 #[inline]
-fn camera_ray_jittered(
+pub(crate) fn camera_ray_jittered(
     ps: &PreparedScene,
     p: &KernelParams,
     x: u32,
@@ -246,9 +247,9 @@ pub fn trace_path_with<const S: u32>(
 }
 
 /// [`trace_path_with`] with the path's random numbers given: `rng` must be
-/// the one of pixel `(x, y)` (a tile passes one with its [`PixelSeeds`]).
-///
-/// [`PixelSeeds`]: crate::sampling::rng::PixelSeeds
+/// the one of pixel `(x, y)`. The CPU renderer's tiles run this loop's
+/// halves ([`at_hit`], [`leave`]) for eight samples side by side
+/// (`cpu::packet`), the same bits per sample.
 #[inline]
 pub fn trace_path_rng<const S: u32>(
     ps: &PreparedScene,
@@ -258,106 +259,213 @@ pub fn trace_path_rng<const S: u32>(
     rng: &Rng,
     counts: &mut RayCounts,
 ) -> Vec3 {
-    let (jitter, mut u) = rng.pixel_and_first_vertex();
-    let mut ray = camera_ray_jittered(ps, p, x, y, jitter);
-    counts.camera += 1;
-    let mut beta = Vec3::ONE;
-    let mut radiance = Vec3::ZERO;
-    let nee = !skips(S, Skip::Nee) && p.estimator != Estimator::Naive && !ps.lights.is_empty();
-    let mis = nee && p.estimator == Estimator::Mis;
-    let hit_emission = !skips(S, Skip::HitEmission);
-    let zero_throughput = p.spec.has(Skip::ZeroThroughput);
-    // With NEE alone and no sky, a hit after the last vertex adds nothing.
-    let last_useful =
-        p.spec.has(Skip::LastBounce) && nee && !mis && (skips(S, Skip::Sky) || p.sky.is_none());
-    let mut bounce = 0u32;
-    // The triangle the current ray left from (none for the camera ray).
-    let mut from_tri = u32::MAX;
-    // The vertex the current ray left from and the pdf of its direction, for
-    // the MIS weight of an emitter it hits.
-    let mut from_p = Vec3::ZERO;
-    let mut pdf_bounce = 0.0f32;
+    let flags = PathFlags::new::<S>(ps, p);
+    let (jitter, u) = rng.pixel_and_first_vertex();
+    let mut path = Path::start(camera_ray_jittered(ps, p, x, y, jitter), u, counts);
     loop {
-        let Some(hit) = ps.bvh.intersect(&ray) else {
-            if let Some(sky) = p.sky.filter(|_| !skips(S, Skip::Sky)) {
-                radiance += beta * sky;
-            }
-            if let Some(enc) = &ps.scene.enclosure {
-                if (bounce > 0 || enc.contains(ray.origin)) && enc.is_leak(ray.origin, ray.dir) {
-                    counts.leaks += 1;
-                }
-            }
+        let hit = ps.bvh.intersect(&path.ray);
+        let Some(v) = at_hit::<S>(ps, p, &flags, &mut path, hit, counts) else {
             break;
         };
-        if hit.tri == from_tri {
-            counts.self_hits += 1;
-        }
-        let tri = hit.tri as usize;
-        let ng = ps.tri_normal[tri];
-        let front = ng.dot(ray.dir) < 0.0;
-        let mat = &ps.scene.materials[ps.scene.tri_material[tri] as usize];
-        let last = bounce + 1 >= p.max_depth;
-        let emits = hit_emission && (bounce == 0 || !nee || mis) && (front || mat.double_sided);
-        let s = shade::<S>(ps, tri, hit.b1, hit.b2, !last, emits);
-        let [p0, p1, p2] = ps.scene.triangle(tri);
-        let hit_p = surface_point(p0, p1, p2, hit.b1, hit.b2);
-        if mis && bounce > 0 && s.emission != Vec3::ZERO {
-            let w = emitter_hit_weight::<S>(ps, p, hit.tri, from_p, hit_p, ray.dir, pdf_bounce);
-            radiance += beta * s.emission * w;
-        } else {
-            radiance += beta * s.emission;
-        }
-        if last || (zero_throughput && s.albedo == Vec3::ZERO) {
+        // `path.u` holds this vertex's values; the next vertex's are drawn
+        // now, although only its ray needs them, so that their hash chains
+        // (some 90 cycles of dependent multiplies) overlap this vertex's
+        // shadow and bounce rays instead of stalling the next vertex.
+        let u_next = rng.vertex(path.bounce + 1);
+        if !leave::<S>(ps, p, &flags, &mut path, &v, u_next, counts) {
             break;
         }
-        // Shade on the side the ray arrived from: both faces reflect.
-        let n = if front { ng } else { -ng };
-        // Rays leave from the hit point kept off the triangle's edges and
-        // lifted off its plane by error bounds (no epsilon in t).
-        let errors = &ps.tri_errors[tri];
-        let spawn_p = spawn_point(p0, p1, p2, hit.b1, hit.b2, errors);
-        let origin = offset_ray_origin(spawn_p, errors.scale, n);
-        // `u` holds this vertex's values; the next vertex's are drawn now,
-        // although only its ray needs them, so that their hash chains (some
-        // 90 cycles of dependent multiplies) overlap this vertex's shadow and
-        // bounce rays instead of stalling the next vertex.
-        let u_next = rng.vertex(bounce + 1);
-
-        if nee {
-            radiance +=
-                beta * sample_direct::<S>(ps, p, &u, hit.tri, hit_p, origin, n, s.albedo, counts);
-            if last_useful && bounce + 2 >= p.max_depth {
-                break;
-            }
-        }
-
-        let (t, b) = frame_from_normal(n);
-        let local = cosine_hemisphere(u[Dim::BSDF_U as usize], u[Dim::BSDF_V as usize]);
-        let dir = t * local.x + b * local.y + n * local.z;
-        // f·cosθ/pdf = (albedo/π)·cosθ / (cosθ/π) = albedo.
-        beta *= s.albedo;
-        if bounce + 1 >= RR_START_BOUNCE {
-            let survive = beta.max_element().min(1.0);
-            if survive < 1.0 {
-                if u[Dim::ROULETTE as usize] >= survive {
-                    break;
-                }
-                beta /= survive;
-            }
-        }
-        ray = Ray {
-            origin,
-            dir,
-            t_max: f32::INFINITY,
-        };
-        counts.bounce += 1;
-        bounce += 1;
-        u = u_next;
-        from_tri = hit.tri;
-        from_p = hit_p;
-        pdf_bounce = cosine_hemisphere_pdf(local.z);
     }
-    radiance
+    path.radiance
+}
+
+/// The per-render choices of the path loop, fixed before its first sample.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct PathFlags {
+    nee: bool,
+    mis: bool,
+    hit_emission: bool,
+    zero_throughput: bool,
+    /// With NEE alone and no sky, a hit after the last vertex adds nothing.
+    last_useful: bool,
+}
+
+impl PathFlags {
+    #[inline(always)]
+    pub(crate) fn new<const S: u32>(ps: &PreparedScene, p: &KernelParams) -> PathFlags {
+        let nee = !skips(S, Skip::Nee) && p.estimator != Estimator::Naive && !ps.lights.is_empty();
+        let mis = nee && p.estimator == Estimator::Mis;
+        PathFlags {
+            nee,
+            mis,
+            hit_emission: !skips(S, Skip::HitEmission),
+            zero_throughput: p.spec.has(Skip::ZeroThroughput),
+            last_useful: p.spec.has(Skip::LastBounce)
+                && nee
+                && !mis
+                && (skips(S, Skip::Sky) || p.sky.is_none()),
+        }
+    }
+}
+
+/// A path between two of its vertices: the ray it is on and what it carries.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Path {
+    pub(crate) ray: Ray,
+    pub(crate) beta: Vec3,
+    pub(crate) radiance: Vec3,
+    /// Vertices behind the path (0 on the camera ray).
+    pub(crate) bounce: u32,
+    /// The triangle the ray left from (none for the camera ray).
+    from_tri: u32,
+    /// The vertex the ray left from and the pdf of its direction, for the
+    /// MIS weight of an emitter it hits.
+    from_p: Vec3,
+    pdf_bounce: f32,
+    /// The values of the vertex the ray will reach.
+    u: VertexSamples,
+}
+
+impl Path {
+    /// A path on camera ray `ray`, reaching a vertex with values `u` (both
+    /// from [`Rng::pixel_and_first_vertex`]).
+    #[inline(always)]
+    pub(crate) fn start(ray: Ray, u: VertexSamples, counts: &mut RayCounts) -> Path {
+        counts.camera += 1;
+        Path {
+            ray,
+            beta: Vec3::ONE,
+            radiance: Vec3::ZERO,
+            bounce: 0,
+            from_tri: u32::MAX,
+            from_p: Vec3::ZERO,
+            pdf_bounce: 0.0,
+            u,
+        }
+    }
+}
+
+/// Where a path met a surface and goes on from, between [`at_hit`] and [`leave`].
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Vertex {
+    tri: u32,
+    hit_p: Vec3,
+    /// The ray's origin off the surface and the normal on its side.
+    origin: Vec3,
+    n: Vec3,
+    albedo: Vec3,
+}
+
+/// The first half of a path vertex: the ray's hit (or escape), the emission
+/// it sees there. Returns the vertex to go on from, or `None` where the path
+/// ends.
+#[inline(always)]
+pub(crate) fn at_hit<const S: u32>(
+    ps: &PreparedScene,
+    p: &KernelParams,
+    f: &PathFlags,
+    path: &mut Path,
+    hit: Option<Hit>,
+    counts: &mut RayCounts,
+) -> Option<Vertex> {
+    let ray = &path.ray;
+    let Some(hit) = hit else {
+        if let Some(sky) = p.sky.filter(|_| !skips(S, Skip::Sky)) {
+            path.radiance += path.beta * sky;
+        }
+        if let Some(enc) = &ps.scene.enclosure {
+            if (path.bounce > 0 || enc.contains(ray.origin)) && enc.is_leak(ray.origin, ray.dir) {
+                counts.leaks += 1;
+            }
+        }
+        return None;
+    };
+    if hit.tri == path.from_tri {
+        counts.self_hits += 1;
+    }
+    let tri = hit.tri as usize;
+    let ng = ps.tri_normal[tri];
+    let front = ng.dot(ray.dir) < 0.0;
+    let mat = &ps.scene.materials[ps.scene.tri_material[tri] as usize];
+    let last = path.bounce + 1 >= p.max_depth;
+    let emits =
+        f.hit_emission && (path.bounce == 0 || !f.nee || f.mis) && (front || mat.double_sided);
+    let s = shade::<S>(ps, tri, hit.b1, hit.b2, !last, emits);
+    let [p0, p1, p2] = ps.scene.triangle(tri);
+    let hit_p = surface_point(p0, p1, p2, hit.b1, hit.b2);
+    if f.mis && path.bounce > 0 && s.emission != Vec3::ZERO {
+        let w =
+            emitter_hit_weight::<S>(ps, p, hit.tri, path.from_p, hit_p, ray.dir, path.pdf_bounce);
+        path.radiance += path.beta * s.emission * w;
+    } else {
+        path.radiance += path.beta * s.emission;
+    }
+    if last || (f.zero_throughput && s.albedo == Vec3::ZERO) {
+        return None;
+    }
+    // Shade on the side the ray arrived from: both faces reflect.
+    let n = if front { ng } else { -ng };
+    // Rays leave from the hit point kept off the triangle's edges and
+    // lifted off its plane by error bounds (no epsilon in t).
+    let errors = &ps.tri_errors[tri];
+    let spawn_p = spawn_point(p0, p1, p2, hit.b1, hit.b2, errors);
+    Some(Vertex {
+        tri: hit.tri,
+        hit_p,
+        origin: offset_ray_origin(spawn_p, errors.scale, n),
+        n,
+        albedo: s.albedo,
+    })
+}
+
+/// The second half of a path vertex: direct light by NEE, then the cosine
+/// bounce and Russian roulette, given the next vertex's values `u_next`.
+/// Returns whether the path goes on (on `path.ray`).
+#[inline(always)]
+pub(crate) fn leave<const S: u32>(
+    ps: &PreparedScene,
+    p: &KernelParams,
+    f: &PathFlags,
+    path: &mut Path,
+    v: &Vertex,
+    u_next: VertexSamples,
+    counts: &mut RayCounts,
+) -> bool {
+    let u = &path.u;
+    if f.nee {
+        path.radiance += path.beta
+            * sample_direct::<S>(ps, p, u, v.tri, v.hit_p, v.origin, v.n, v.albedo, counts);
+        if f.last_useful && path.bounce + 2 >= p.max_depth {
+            return false;
+        }
+    }
+    let n = v.n;
+    let (t, b) = frame_from_normal(n);
+    let local = cosine_hemisphere(u[Dim::BSDF_U as usize], u[Dim::BSDF_V as usize]);
+    let dir = t * local.x + b * local.y + n * local.z;
+    // f·cosθ/pdf = (albedo/π)·cosθ / (cosθ/π) = albedo.
+    path.beta *= v.albedo;
+    if path.bounce + 1 >= RR_START_BOUNCE {
+        let survive = path.beta.max_element().min(1.0);
+        if survive < 1.0 {
+            if u[Dim::ROULETTE as usize] >= survive {
+                return false;
+            }
+            path.beta /= survive;
+        }
+    }
+    path.ray = Ray {
+        origin: v.origin,
+        dir,
+        t_max: f32::INFINITY,
+    };
+    counts.bounce += 1;
+    path.bounce += 1;
+    path.u = u_next;
+    path.from_tri = v.tri;
+    path.from_p = v.hit_p;
+    path.pdf_bounce = cosine_hemisphere_pdf(local.z);
+    true
 }
 
 /// The MIS weight of the emission of triangle `tri` at `light_p`, hit by a
@@ -411,7 +519,7 @@ fn light_pdf_solid_angle(pick_pmf: f32, d2: f32, light: &Light, cos_l: f32) -> f
 /// kept off the light's edges and offset towards the shading point, so it
 /// stops short of the light itself with no epsilon in t. Also returns the
 /// light's normal on the side that faces the shading point.
-#[inline]
+#[inline(always)]
 pub fn shadow_ray_to_light(
     ps: &PreparedScene,
     light: &Light,
@@ -435,7 +543,7 @@ pub fn shadow_ray_to_light(
 /// `f·Le·cosθ·cosθ_l·A/(d²·p_pick)` (zero when occluded or facing away),
 /// times its power-heuristic weight under [`Estimator::Mis`].
 #[allow(clippy::too_many_arguments)]
-#[inline]
+#[inline(always)]
 pub fn sample_direct<const S: u32>(
     ps: &PreparedScene,
     p: &KernelParams,

@@ -3,15 +3,16 @@
 //! the render is cancelled. A cancel is seen between tiles; the pass it cuts
 //! short is dropped whole, so every pixel keeps the same sample count.
 //!
+//! Each tile runs eight samples of a pixel side by side ([`super::packet`]).
 //! Every pixel's samples are summed in sample order and every random number
 //! depends only on (pixel, sample, dimension, seed), so the image is the same
 //! bytes for any thread count and any pass schedule.
 
-use super::kernel::{by_mask, trace_path_rng, KernelParams, RayCounts};
+use super::kernel::{by_mask, KernelParams, RayCounts};
+use super::packet::render_tile;
 use crate::accum::Accumulator;
 use crate::render::{Cancel, PreparedScene, Progress, StopReason};
-use crate::sampling::rng::PixelSeeds;
-use crate::sampling::{Rng, Sampler};
+use glam::Vec3;
 use rayon::prelude::*;
 use std::time::{Duration, Instant};
 
@@ -30,15 +31,46 @@ pub struct CpuRenderStats {
     pub seconds: f64,
 }
 
-struct TileResult {
+pub(super) struct TileResult {
     x0: u32,
     y0: u32,
     w: u32,
     h: u32,
     sum: Vec<[f64; 3]>,
     sum_sq: Vec<[f64; 3]>,
-    rays: RayCounts,
+    pub(super) rays: RayCounts,
     nonfinite: u64,
+}
+
+impl TileResult {
+    pub(super) fn new(x0: u32, y0: u32, w: u32, h: u32) -> TileResult {
+        let n = (w * h) as usize;
+        TileResult {
+            x0,
+            y0,
+            w,
+            h,
+            sum: vec![[0f64; 3]; n],
+            sum_sq: vec![[0f64; 3]; n],
+            rays: RayCounts::default(),
+            nonfinite: 0,
+        }
+    }
+
+    /// Adds one sample's radiance `l` to tile pixel `i` (a NaN or infinite
+    /// one is counted instead).
+    #[inline]
+    pub(super) fn add(&mut self, i: usize, l: Vec3) {
+        if !l.is_finite() {
+            self.nonfinite += 1;
+            return;
+        }
+        for c in 0..3 {
+            let v = l[c] as f64;
+            self.sum[i][c] += v;
+            self.sum_sq[i][c] += v * v;
+        }
+    }
 }
 
 type TileFn =
@@ -47,58 +79,6 @@ type TileFn =
 /// The tile loop monomorphised with each compiled-skip mask, so the chosen
 /// kernel is fixed outside the per-sample loop.
 static TILE_KERNELS: [TileFn; 64] = by_mask!(render_tile);
-
-fn render_tile<const S: u32>(
-    ps: &PreparedScene,
-    params: &KernelParams,
-    (x0, y0, tile): (u32, u32, u32),
-    samples: std::ops::Range<u32>,
-) -> TileResult {
-    let w = tile.min(params.width - x0);
-    let h = tile.min(params.height - y0);
-    let n = (w * h) as usize;
-    let mut sum = vec![[0f64; 3]; n];
-    let mut sum_sq = vec![[0f64; 3]; n];
-    let mut rays = RayCounts::default();
-    let mut nonfinite = 0;
-    for dy in 0..h {
-        for dx in 0..w {
-            let i = (dy * w + dx) as usize;
-            let (x, y) = (x0 + dx, y0 + dy);
-            let pixel = y * params.width + x;
-            // The sampler's per-pair seeds, once per pixel and pass (same values).
-            let cache =
-                (params.sampler == Sampler::Sobol).then(|| PixelSeeds::new(pixel, params.seed));
-            for s in samples.clone() {
-                let rng = match &cache {
-                    Some(seeds) => Rng::with_pixel_seeds(seeds, s),
-                    None => Rng::new(pixel, s, params.seed, params.sampler),
-                };
-                let l = trace_path_rng::<S>(ps, params, x, y, &rng, &mut rays);
-                if !l.is_finite() {
-                    nonfinite += 1;
-                    continue;
-                }
-                for c in 0..3 {
-                    let v = l[c] as f64;
-                    sum[i][c] += v;
-                    sum_sq[i][c] += v * v;
-                }
-            }
-        }
-    }
-    TileResult {
-        x0,
-        y0,
-        w,
-        h,
-        sum,
-        sum_sq,
-        rays,
-        nonfinite,
-    }
-}
-
 /// Renders into `acc` until `target_spp` samples per pixel are accumulated or
 /// `time_limit` passes (checked between passes), or `progress` asks to stop
 /// (between passes), or `cancel` is set (between tiles; the unfinished pass
@@ -164,6 +144,12 @@ pub fn render(
         // Aim for passes of about half a second, and never run far past the budget.
         let per_spp = pass_start.elapsed().as_secs_f64() / (s1 - s0) as f64;
         let mut next = (0.5 / per_spp.max(1e-9)).clamp(1.0, 4096.0);
+        // Passes that end on a multiple of eight samples run whole lane
+        // groups (`packet`) after the first pass's one sample.
+        let lanes = super::packet::LANES as u32;
+        if next >= lanes as f64 {
+            next = (((s1 + next as u32) / lanes * lanes).max(s1 + 1) - s1) as f64;
+        }
         if let Some(limit) = time_limit {
             let left = limit.saturating_sub(start.elapsed()).as_secs_f64();
             next = next.min((left / per_spp.max(1e-9)).max(1.0));

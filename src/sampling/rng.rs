@@ -376,6 +376,67 @@ impl<'a> Rng<'a> {
     }
 }
 
+/// Dimensions `d0..d0 + 2·pairs` (`d0` even) of eight samples of one pixel
+/// at once: `out[k][l]` is dimension `d0 + k` of sample `samples[l]` of
+/// `rng`'s pixel and seed (its own sample index is not used), the same bits
+/// as one [`Rng::get`] each. The samples share their pair seeds, so each
+/// pair's scrambles run across the eight samples in one 256-bit vector,
+/// where one path's pairs fill three or four lanes of a 128-bit one.
+#[inline(always)]
+#[allow(clippy::needless_range_loop)] // lane loops, written for the vectoriser
+fn dims_lanes<const PAIRS: usize>(
+    rng: &Rng,
+    samples: &[u32; LANES8],
+    d0: u32,
+) -> [[[f32; LANES8]; 2]; PAIRS] {
+    debug_assert!(d0 % 2 == 0, "pairs start at even dimensions");
+    let mut out = [[[0.0f32; LANES8]; 2]; PAIRS];
+    match rng.sampler {
+        Sampler::Independent => {
+            for k in 0..PAIRS {
+                for j in 0..2 {
+                    let dim = d0 + (2 * k + j) as u32;
+                    for l in 0..LANES8 {
+                        out[k][j][l] = rand_f32(rng.pixel, samples[l], dim, rng.seed);
+                    }
+                }
+            }
+        }
+        Sampler::Sobol => {
+            for k in 0..PAIRS {
+                let h = rng.pair_seeds(d0 / 2 + k as u32);
+                for l in 0..LANES8 {
+                    let i = nested_uniform_scramble(samples[l], h[0]);
+                    out[k][0][l] = scrambled_to_unit(i, h[1]);
+                    out[k][1][l] = scrambled_to_unit(sobol1_reversed(i), h[2]);
+                }
+            }
+        }
+    }
+    out
+}
+
+/// [`Rng::vertex`] of eight samples of one pixel (see [`dims_lanes`]):
+/// `out[slot][l]` is slot `slot` of vertex `bounce` of sample `samples[l]`.
+#[inline(always)]
+pub fn vertex_lanes(rng: &Rng, samples: &[u32; LANES8], bounce: u32) -> [[f32; LANES8]; 6] {
+    const _: () = assert!(Dim::PER_BOUNCE == 6);
+    let [a, b, c] = dims_lanes::<3>(rng, samples, Dim::at(bounce, 0));
+    [a[0], a[1], b[0], b[1], c[0], c[1]]
+}
+
+/// [`Rng::pixel_and_first_vertex`] of eight samples of one pixel (see
+/// [`dims_lanes`]): the jitters `[x, y]`, then the first vertex's slots.
+#[inline(always)]
+pub fn pixel_and_first_vertex_lanes(
+    rng: &Rng,
+    samples: &[u32; LANES8],
+) -> ([[f32; LANES8]; 2], [[f32; LANES8]; 6]) {
+    const _: () = assert!(Dim::PIXEL_X == 0 && Dim::at(0, 0) == 2);
+    let [j, a, b, c] = dims_lanes::<4>(rng, samples, Dim::PIXEL_X);
+    (j, [a[0], a[1], b[0], b[1], c[0], c[1]])
+}
+
 /// A sequential generator for tools and tests (not the renderer): one stream
 /// per `stream`, drawing consecutive dimensions of the same hash.
 #[derive(Clone, Debug)]
