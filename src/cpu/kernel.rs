@@ -23,6 +23,12 @@
 //! generic `S` of [`trace_path_with`] holds the compiled skips, and
 //! [`path_kernel`] / `cpu::render`'s `TILE_KERNELS` pick the monomorphised copy once per
 //! render. `S = 0` is the general kernel.
+//!
+//! The path loop's body is split in two, [`at_hit`] (the hit and the
+//! emission seen there) and [`leave`] (NEE, the bounce, the roulette), so
+//! that the CPU tiles (`cpu::packet`) can run eight paths' vertices side by
+//! side with the sampler drawn between the halves; the GLSL loop keeps the
+//! same steps in one body.
 
 use crate::bvh::Hit;
 use crate::geometry::{offset_ray_origin, shadow_ray_to, spawn_point, surface_point, Ray};
