@@ -148,7 +148,8 @@ pub fn render(
         // groups (`packet`) after the first pass's one sample.
         let lanes = super::packet::LANES as u32;
         if next >= lanes as f64 {
-            next = (((s1 + next as u32) / lanes * lanes).max(s1 + 1) - s1) as f64;
+            let end = s1.saturating_add(next as u32) / lanes * lanes;
+            next = (end.max(s1.saturating_add(1)) - s1) as f64;
         }
         if let Some(limit) = time_limit {
             let left = limit.saturating_sub(start.elapsed()).as_secs_f64();
