@@ -406,9 +406,8 @@ fn dims_lanes<const PAIRS: usize>(
             for k in 0..PAIRS {
                 let h = rng.pair_seeds(d0 / 2 + k as u32);
                 for l in 0..LANES8 {
-                    let i = nested_uniform_scramble(samples[l], h[0]);
-                    out[k][0][l] = scrambled_to_unit(i, h[1]);
-                    out[k][1][l] = scrambled_to_unit(sobol1_reversed(i), h[2]);
+                    let [a, b] = sobol2_f32_seeded(h, samples[l], d0 + 2 * k as u32);
+                    (out[k][0][l], out[k][1][l]) = (a, b);
                 }
             }
         }
