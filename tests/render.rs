@@ -456,15 +456,21 @@ fn sobol_sampler_is_unbiased_and_beats_independent_samples_at_equal_spp() {
     );
 }
 
-/// The CPU renderer runs a pixel's samples eight at a time, side by side
+/// The CPU renderer runs a pixel's samples eight at a time, side by side,
+/// and a pass of fewer samples one sample of eight pixels at a time
 /// (`cpu::packet`); each lane must still compute exactly the one-path
 /// kernel's sample. Its per-pixel sums must equal those of `trace_path` over
 /// the same pixels and samples: the per-sample values are the same f32 bits,
 /// so only the f64 sums' grouping over passes may differ (~1e-16 relative),
-/// while one value off by one f32 ulp in one lane moves a sum by ≥ ~4e-9. The sample
-/// count 13 leaves the last group of lanes part-empty; 20×12 leaves partial
-/// tiles; the scenes cover NEE with the light CDF, MIS with the contribution
-/// pick, both samplers, textures with a sky, and a depth limit.
+/// while one value off by one f32 ulp in one lane moves a sum by ≥ ~4e-9.
+/// A render's first pass has one sample and its second the rest: 13 spp
+/// leaves the last group of a pixel's lanes part-empty, 3 spp makes a second
+/// pass of two samples across pixels. All three sizes leave partial tiles:
+/// 23×13 tiles of 3×4 and 4×1 pixels, whose last groups across pixels have
+/// 4 lanes, and 21×21 a corner tile of 5×5, whose last pixel runs one path
+/// at a time (and sees the box, which the corners of 23×13 do not). The
+/// scenes cover NEE with the light CDF, MIS with the contribution pick, both
+/// samplers, textures with a sky, and a depth limit.
 #[test]
 fn eight_lane_tiles_equal_the_one_path_kernel() {
     use hemi::render::Backend;
@@ -477,7 +483,12 @@ fn eight_lane_tiles_equal_the_one_path_kernel() {
         (
             "cornell, sobol",
             builtin::cornell_box(),
-            settings(20, 12, 13, 3),
+            settings(21, 21, 13, 3),
+        ),
+        (
+            "cornell, sobol, 3 spp",
+            builtin::cornell_box(),
+            settings(23, 13, 3, 7),
         ),
         (
             "cornell, independent, depth 3",
@@ -494,7 +505,7 @@ fn eight_lane_tiles_equal_the_one_path_kernel() {
             RenderSettings {
                 estimator: Estimator::Mis.into(),
                 light_pick: LightPick::Contribution,
-                ..settings(20, 12, 13, 5)
+                ..settings(23, 13, 13, 5)
             },
         ),
         (
@@ -502,7 +513,7 @@ fn eight_lane_tiles_equal_the_one_path_kernel() {
             load(&textured),
             RenderSettings {
                 sky: Some([1.0, 0.9, 0.8]),
-                ..settings(20, 12, 13, 6)
+                ..settings(23, 13, 13, 6)
             },
         ),
     ];

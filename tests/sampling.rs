@@ -543,18 +543,52 @@ fn a_vertex_values_are_its_dimensions_values() {
 }
 
 /// The eight-lane draws of the CPU tiles (`vertex_lanes`,
-/// `pixel_and_first_vertex_lanes`: eight samples of one pixel at once) give
-/// each lane the bits of its own sample's `Rng::get`, for both samplers,
-/// with and without the seed cache, at vertices inside and past the cached
-/// pairs, for consecutive and scattered sample indices.
+/// `pixel_and_first_vertex_lanes`: eight samples of one pixel, or one sample
+/// of eight pixels, at once) give each lane the bits of its own path's
+/// `Rng::get`, for both samplers, with and without the seed cache, at
+/// vertices inside and past the cached pairs, for consecutive and scattered
+/// sample indices and pixels.
 #[test]
+#[allow(clippy::needless_range_loop)] // lane by lane, as the lanes are laid out
 fn eight_lane_draws_are_each_samples_own_values() {
-    use hemi::sampling::rng::{pixel_and_first_vertex_lanes, vertex_lanes, PixelSeeds, LANES8};
+    use hemi::sampling::rng::{
+        pixel_and_first_vertex_lanes, vertex_lanes, LaneKeys, PixelSeeds, LANES8,
+    };
     let mut checked = 0;
+    // Every lane of `keys` against its own path's `Rng` (`one(l)`).
+    let mut check = |keys: &LaneKeys, one: &dyn Fn(usize) -> Rng<'static>| {
+        let (jitter, first) = pixel_and_first_vertex_lanes(keys);
+        for l in 0..LANES8 {
+            let (j, f) = one(l).pixel_and_first_vertex();
+            assert_eq!(
+                [jitter[0][l], jitter[1][l]].map(f32::to_bits),
+                j.map(f32::to_bits)
+            );
+            for slot in 0..6 {
+                assert_eq!(first[slot][l].to_bits(), f[slot].to_bits());
+                checked += 1;
+            }
+        }
+        for bounce in [0u32, 1, 2, 3, 4, 5, 6, 20, 63] {
+            let v = vertex_lanes(keys, bounce);
+            for l in 0..LANES8 {
+                let want = one(l).vertex(bounce);
+                for slot in 0..6 {
+                    assert_eq!(
+                        v[slot][l].to_bits(),
+                        want[slot].to_bits(),
+                        "{keys:?} lane {l} bounce {bounce} slot {slot}"
+                    );
+                    checked += 1;
+                }
+            }
+        }
+    };
+    let consecutive: [u32; LANES8] = std::array::from_fn(|l| 1000 + l as u32);
+    let scattered = [0u32, 1, 63, 64, 1 << 20, u32::MAX - 1, u32::MAX, 5];
     for (pixel, seed) in [(0u32, 0u32), (12345, 7), (u32::MAX, u32::MAX)] {
         let cache = PixelSeeds::new(pixel, seed);
-        let consecutive: [u32; LANES8] = std::array::from_fn(|l| 1000 + l as u32);
-        let scattered = [0u32, 1, 63, 64, 1 << 20, u32::MAX - 1, u32::MAX, 5];
+        // Eight samples of one pixel, with and without the seed cache.
         for samples in [consecutive, scattered] {
             // The lane functions ignore the sample index of the `Rng` they get.
             let batches = [
@@ -564,38 +598,20 @@ fn eight_lane_draws_are_each_samples_own_values() {
             ];
             for batch in batches {
                 let one = |l: usize| Rng::new(pixel, samples[l], seed, batch.sampler);
-                let (jitter, first) = pixel_and_first_vertex_lanes(&batch, &samples);
-                for l in 0..LANES8 {
-                    let (j, f) = one(l).pixel_and_first_vertex();
-                    assert_eq!(
-                        [jitter[0][l], jitter[1][l]].map(f32::to_bits),
-                        j.map(f32::to_bits)
-                    );
-                    for slot in 0..6 {
-                        assert_eq!(first[slot][l].to_bits(), f[slot].to_bits());
-                        checked += 1;
-                    }
-                }
-                for bounce in [0u32, 1, 2, 3, 4, 5, 6, 20, 63] {
-                    let v = vertex_lanes(&batch, &samples, bounce);
-                    for l in 0..LANES8 {
-                        let want = one(l).vertex(bounce);
-                        for slot in 0..6 {
-                            assert_eq!(
-                                v[slot][l].to_bits(),
-                                want[slot].to_bits(),
-                                "{:?} pixel {pixel} sample {} bounce {bounce} slot {slot}",
-                                batch.sampler,
-                                samples[l]
-                            );
-                            checked += 1;
-                        }
-                    }
+                check(&LaneKeys::one_pixel(&batch, samples), &one);
+            }
+        }
+        // One sample of eight pixels.
+        for pixels in [consecutive, scattered] {
+            for sampler in [Sampler::Independent, Sampler::Sobol] {
+                for sample in [0, 1, 77, u32::MAX] {
+                    let one = |l: usize| Rng::new(pixels[l], sample, seed, sampler);
+                    check(&LaneKeys::pixels(pixels, sample, seed, sampler), &one);
                 }
             }
         }
     }
-    assert_eq!(checked, 3 * 2 * 3 * 8 * 6 * 10);
+    assert_eq!(checked, 3 * 2 * (3 + 2 * 4) * 8 * 6 * 10);
 }
 
 /// The cosine map's inline `(sin 2πr, cos 2πr)` against f64, over every

@@ -1,26 +1,31 @@
 //! The CPU renderer's tile loop: eight samples of one pixel side by side,
-//! one per lane, vertex by vertex.
+//! one per lane, vertex by vertex; in a pass of fewer samples than that
+//! takes (a render's first pass, and every pass of a large image or a slow
+//! scene, which aims at half a second), one sample of eight pixels instead.
 //!
 //! Each lane runs the one-path kernel's own code ([`super::kernel`]'s
 //! `Path::start`, `at_hit` and `leave`, the halves of `trace_path`) and the
 //! pixel's sums take the eight results in sample order, so every sample is
 //! the same bits as `trace_path`'s (`tests/render.rs`) and the image the same
-//! as one path at a time. What the lanes share is the sampler: the samples of
-//! one pixel have the same pair seeds, so a vertex's values for all eight
-//! come from one call ([`vertex_lanes`]) whose hash rounds run across the
-//! samples in 256-bit vectors, where one path's three pairs filled three
-//! lanes of a 128-bit vector. The lanes step together: each vertex's values
-//! are drawn for all eight while any path goes on (a finished path's lane
-//! idles until the last ends), and before the rays, which do not need them,
-//! so that their multiply chains overlap the tests. `BENCHMARKS.md` ("Since
-//! 7dde3f6") has the gain and the variants that lost.
+//! as one path at a time. What the lanes share is the sampler: a vertex's
+//! values for all eight come from one call ([`vertex_lanes`]) whose hash
+//! rounds run across the lanes in 256-bit vectors, where one path's three
+//! pairs filled three lanes of a 128-bit vector; the samples of one pixel
+//! also share their pair seeds, which eight pixels hash lane by lane. The
+//! lanes step together: each vertex's values are drawn for all eight while
+//! any path goes on (a finished path's lane idles until the last ends), and
+//! before the rays, which do not need them, so that their multiply chains
+//! overlap the tests. `BENCHMARKS.md` ("Since 7dde3f6", "Since 8f04b4f") has
+//! the gains and the variants that lost.
 
 use super::kernel::{
     at_hit, camera_ray_jittered, leave, trace_path_rng, KernelParams, Path, PathFlags, RayCounts,
 };
 use super::render::TileResult;
 use crate::render::PreparedScene;
-use crate::sampling::rng::{pixel_and_first_vertex_lanes, vertex_lanes, PixelSeeds, LANES8};
+use crate::sampling::rng::{
+    pixel_and_first_vertex_lanes, vertex_lanes, LaneKeys, PixelSeeds, LANES8,
+};
 use crate::sampling::{Rng, Sampler};
 use glam::Vec3;
 
@@ -36,7 +41,9 @@ fn lane<const K: usize>(rows: &[[f32; LANES]; K], l: usize) -> [f32; K] {
     std::array::from_fn(|k| rows[k][l])
 }
 
-/// One tile's sums over `samples`, eight samples of a pixel at a time.
+/// One tile's sums over `samples`: eight samples of a pixel at a time, or,
+/// in a pass of fewer than [`MIN_LIVE`] samples (a render's first pass, and
+/// every pass of a large or slow render), one sample of eight pixels.
 #[allow(clippy::needless_range_loop)] // lane loops
 pub(super) fn render_tile<const S: u32>(
     ps: &PreparedScene,
@@ -48,73 +55,121 @@ pub(super) fn render_tile<const S: u32>(
     let h = tile.min(params.height - y0);
     let mut result = TileResult::new(x0, y0, w, h);
     let flags = PathFlags::new::<S>(ps, params);
-    let mut paths = [None::<Path>; LANES];
-    for dy in 0..h {
-        for dx in 0..w {
-            let i = (dy * w + dx) as usize;
-            let (x, y) = (x0 + dx, y0 + dy);
-            let pixel = y * params.width + x;
-            let cache =
-                (params.sampler == Sampler::Sobol).then(|| PixelSeeds::new(pixel, params.seed));
-            let rng_of = |s: u32| match &cache {
-                Some(seeds) => Rng::with_pixel_seeds(seeds, s),
-                None => Rng::new(pixel, s, params.seed, params.sampler),
-            };
-            // The lane draws read the pixel and seeds, not the sample index.
-            let rng = rng_of(samples.start);
-            // Groups of eight, then a last one of at least `MIN_LIVE`.
-            let groups = match samples.len() % LANES {
-                r if r >= MIN_LIVE => samples.len().div_ceil(LANES),
-                _ => samples.len() / LANES,
-            };
-            let grouped = (samples.start + (groups * LANES) as u32).min(samples.end);
-            for s0 in (samples.start..grouped).step_by(LANES) {
-                let live = ((grouped - s0) as usize).min(LANES);
-                // Lanes past `live` draw values nobody reads.
-                let sample: [u32; LANES] = std::array::from_fn(|l| s0 + l as u32);
-                let (jitter, u0) = pixel_and_first_vertex_lanes(&rng, &sample);
-                for l in 0..live {
-                    let ray = camera_ray_jittered(ps, params, x, y, lane(&jitter, l));
-                    paths[l] = Some(Path::start(ray, lane(&u0, l), &mut result.rays));
-                }
-                let mut done = [[0f32; 3]; LANES];
-                let mut going = live;
-                let mut bounce = 0;
-                while going > 0 {
-                    // Drawn before the rays (see the module's comment).
-                    let u_next = vertex_lanes(&rng, &sample, bounce + 1);
+    let xy_of = |i: u32| (x0 + i % w, y0 + i / w);
+    let pixel_of = |(x, y): (u32, u32)| y * params.width + x;
+    if samples.len() < MIN_LIVE {
+        // Each sample in turn, so that a pixel's sums take its samples in order.
+        for s in samples {
+            for i0 in (0..w * h).step_by(LANES) {
+                let live = ((w * h - i0) as usize).min(LANES);
+                let xy: [(u32, u32); LANES] = std::array::from_fn(|l| xy_of(i0 + l as u32));
+                if live < MIN_LIVE {
                     for l in 0..live {
-                        let Some(path) = &mut paths[l] else {
-                            continue;
-                        };
-                        let hit = ps.bvh.intersect(&path.ray);
-                        let v = at_hit::<S>(ps, params, &flags, path, hit, &mut result.rays);
-                        let on = v.is_some_and(|v| {
-                            let u = lane(&u_next, l);
-                            leave::<S>(ps, params, &flags, path, &v, u, &mut result.rays)
-                        });
-                        if !on {
-                            done[l] = path.radiance.to_array();
-                            paths[l] = None;
-                            going -= 1;
-                        }
+                        let rng = Rng::new(pixel_of(xy[l]), s, params.seed, params.sampler);
+                        let v = one_path::<S>(ps, params, xy[l], &rng, &mut result.rays);
+                        result.add(i0 as usize + l, v);
                     }
-                    bounce += 1;
+                    continue;
                 }
+                // Lanes past `live` repeat pixels and draw values nobody reads.
+                let keys = LaneKeys::pixels(xy.map(pixel_of), s, params.seed, params.sampler);
+                let done = run_lanes::<S>(ps, params, &flags, &keys, &xy, live, &mut result);
                 for l in 0..live {
-                    result.add(i, done[l].into());
+                    result.add(i0 as usize + l, done[l].into());
                 }
             }
-            // Fewer samples than `MIN_LIVE` run one at a time: a group draws
-            // every vertex's values for all eight lanes, and with one sample
-            // in it (a render's first pass) ran 1.6× slower so.
-            for s in grouped..samples.end {
-                let v = one_path::<S>(ps, params, (x, y), &rng_of(s), &mut result.rays);
-                result.add(i, v);
+        }
+        return result;
+    }
+    for i in 0..w * h {
+        let (x, y) = xy_of(i);
+        let pixel = pixel_of((x, y));
+        let cache = (params.sampler == Sampler::Sobol).then(|| PixelSeeds::new(pixel, params.seed));
+        let rng_of = |s: u32| match &cache {
+            Some(seeds) => Rng::with_pixel_seeds(seeds, s),
+            None => Rng::new(pixel, s, params.seed, params.sampler),
+        };
+        // The lane draws read the pixel and seeds, not the sample index.
+        let rng = rng_of(samples.start);
+        // Groups of eight, then a last one of at least `MIN_LIVE`.
+        let groups = match samples.len() % LANES {
+            r if r >= MIN_LIVE => samples.len().div_ceil(LANES),
+            _ => samples.len() / LANES,
+        };
+        let grouped = (samples.start + (groups * LANES) as u32).min(samples.end);
+        for s0 in (samples.start..grouped).step_by(LANES) {
+            let live = ((grouped - s0) as usize).min(LANES);
+            // Lanes past `live` draw values nobody reads.
+            let keys = LaneKeys::one_pixel(&rng, std::array::from_fn(|l| s0 + l as u32));
+            let done = run_lanes::<S>(
+                ps,
+                params,
+                &flags,
+                &keys,
+                &[(x, y); LANES],
+                live,
+                &mut result,
+            );
+            for l in 0..live {
+                result.add(i as usize, done[l].into());
             }
+        }
+        // Fewer samples than `MIN_LIVE` run one at a time: a group draws
+        // every vertex's values for all eight lanes, and with one sample
+        // in it ran 1.6× slower so.
+        for s in grouped..samples.end {
+            let v = one_path::<S>(ps, params, (x, y), &rng_of(s), &mut result.rays);
+            result.add(i as usize, v);
         }
     }
     result
+}
+
+/// The radiance of the first `live` paths of `keys` (lane `l` through pixel
+/// `xy[l]`), stepped side by side vertex by vertex.
+#[inline(always)]
+#[allow(clippy::needless_range_loop)] // lane loops
+fn run_lanes<const S: u32>(
+    ps: &PreparedScene,
+    params: &KernelParams,
+    flags: &PathFlags,
+    keys: &LaneKeys,
+    xy: &[(u32, u32); LANES],
+    live: usize,
+    result: &mut TileResult,
+) -> [[f32; 3]; LANES] {
+    let mut paths = [None::<Path>; LANES];
+    let (jitter, u0) = pixel_and_first_vertex_lanes(keys);
+    for l in 0..live {
+        let (x, y) = xy[l];
+        let ray = camera_ray_jittered(ps, params, x, y, lane(&jitter, l));
+        paths[l] = Some(Path::start(ray, lane(&u0, l), &mut result.rays));
+    }
+    let mut done = [[0f32; 3]; LANES];
+    let mut going = live;
+    let mut bounce = 0;
+    while going > 0 {
+        // Drawn before the rays (see the module's comment).
+        let u_next = vertex_lanes(keys, bounce + 1);
+        for l in 0..live {
+            let Some(path) = &mut paths[l] else {
+                continue;
+            };
+            let hit = ps.bvh.intersect(&path.ray);
+            let v = at_hit::<S>(ps, params, flags, path, hit, &mut result.rays);
+            let on = v.is_some_and(|v| {
+                let u = lane(&u_next, l);
+                leave::<S>(ps, params, flags, path, &v, u, &mut result.rays)
+            });
+            if !on {
+                done[l] = path.radiance.to_array();
+                paths[l] = None;
+                going -= 1;
+            }
+        }
+        bounce += 1;
+    }
+    done
 }
 
 /// [`trace_path_rng`] kept out of line: inlined beside the lane loop, it

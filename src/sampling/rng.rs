@@ -376,37 +376,99 @@ impl<'a> Rng<'a> {
     }
 }
 
-/// Dimensions `d0..d0 + 2·pairs` (`d0` even) of eight samples of one pixel
-/// at once: `out[k][l]` is dimension `d0 + k` of sample `samples[l]` of
-/// `rng`'s pixel and seed (its own sample index is not used), the same bits
-/// as one [`Rng::get`] each. The samples share their pair seeds, so each
-/// pair's scrambles run across the eight samples in one 256-bit vector,
-/// where one path's pairs fill three or four lanes of a 128-bit one.
+/// The paths whose values one lane draw computes: lane `l` is sample
+/// `samples[l]` of pixel `pixels[l]`, all under one seed and sampler. Either
+/// eight samples of one pixel ([`LaneKeys::one_pixel`]), which share their
+/// pair seeds, or one sample of eight pixels ([`LaneKeys::pixels`]), whose
+/// seeds are hashed lane by lane.
+#[derive(Clone, Copy, Debug)]
+pub struct LaneKeys<'a> {
+    pub pixels: [u32; LANES8],
+    pub samples: [u32; LANES8],
+    seed: u32,
+    sampler: Sampler,
+    /// The one pixel's `Rng` (and its seed cache), when the lanes share it.
+    shared: Option<&'a Rng<'a>>,
+}
+
+impl<'a> LaneKeys<'a> {
+    /// Samples `samples` of `rng`'s pixel (`rng`'s own sample index is not used).
+    #[inline(always)]
+    pub fn one_pixel(rng: &'a Rng<'a>, samples: [u32; LANES8]) -> LaneKeys<'a> {
+        LaneKeys {
+            pixels: [rng.pixel; LANES8],
+            samples,
+            seed: rng.seed,
+            sampler: rng.sampler,
+            shared: Some(rng),
+        }
+    }
+
+    /// Sample `sample` of each of `pixels`.
+    #[inline(always)]
+    pub fn pixels(pixels: [u32; LANES8], sample: u32, seed: u32, sampler: Sampler) -> Self {
+        LaneKeys {
+            pixels,
+            samples: [sample; LANES8],
+            seed,
+            sampler,
+            shared: None,
+        }
+    }
+
+    /// The Sobol seeds of dimension pair `pair`, `h[word][lane]`.
+    #[inline(always)]
+    #[allow(clippy::needless_range_loop)] // lane loops, written for the vectoriser
+    fn pair_seeds(&self, pair: u32) -> [[u32; LANES8]; 4] {
+        let mut h = [[0u32; LANES8]; 4];
+        match self.shared {
+            Some(rng) => {
+                let one = rng.pair_seeds(pair);
+                for word in 0..4 {
+                    h[word] = [one[word]; LANES8];
+                }
+            }
+            None => {
+                for l in 0..LANES8 {
+                    let one = sobol_seeds(self.pixels[l], pair, self.seed);
+                    for word in 0..4 {
+                        h[word][l] = one[word];
+                    }
+                }
+            }
+        }
+        h
+    }
+}
+
+/// Dimensions `d0..d0 + 2·pairs` (`d0` even) of the eight paths of `keys`
+/// at once: `out[k][l]` is dimension `d0 + k` of lane `l`, the same bits as
+/// one [`Rng::get`] each. Each pair's scrambles run across the eight lanes
+/// in one 256-bit vector, where one path's pairs fill three or four lanes of
+/// a 128-bit one; eight samples of one pixel also share the pair seeds.
 #[inline(always)]
 #[allow(clippy::needless_range_loop)] // lane loops, written for the vectoriser
-fn dims_lanes<const PAIRS: usize>(
-    rng: &Rng,
-    samples: &[u32; LANES8],
-    d0: u32,
-) -> [[[f32; LANES8]; 2]; PAIRS] {
+fn dims_lanes<const PAIRS: usize>(keys: &LaneKeys, d0: u32) -> [[[f32; LANES8]; 2]; PAIRS] {
     debug_assert!(d0 % 2 == 0, "pairs start at even dimensions");
     let mut out = [[[0.0f32; LANES8]; 2]; PAIRS];
-    match rng.sampler {
+    let (pixels, samples) = (&keys.pixels, &keys.samples);
+    match keys.sampler {
         Sampler::Independent => {
             for k in 0..PAIRS {
                 for j in 0..2 {
                     let dim = d0 + (2 * k + j) as u32;
                     for l in 0..LANES8 {
-                        out[k][j][l] = rand_f32(rng.pixel, samples[l], dim, rng.seed);
+                        out[k][j][l] = rand_f32(pixels[l], samples[l], dim, keys.seed);
                     }
                 }
             }
         }
         Sampler::Sobol => {
             for k in 0..PAIRS {
-                let h = rng.pair_seeds(d0 / 2 + k as u32);
+                let h = keys.pair_seeds(d0 / 2 + k as u32);
                 for l in 0..LANES8 {
-                    let [a, b] = sobol2_f32_seeded(h, samples[l], d0 + 2 * k as u32);
+                    let hl = [h[0][l], h[1][l], h[2][l], h[3][l]];
+                    let [a, b] = sobol2_f32_seeded(hl, samples[l], d0 + 2 * k as u32);
                     (out[k][0][l], out[k][1][l]) = (a, b);
                 }
             }
@@ -415,24 +477,21 @@ fn dims_lanes<const PAIRS: usize>(
     out
 }
 
-/// [`Rng::vertex`] of eight samples of one pixel (see [`dims_lanes`]):
-/// `out[slot][l]` is slot `slot` of vertex `bounce` of sample `samples[l]`.
+/// [`Rng::vertex`] of the eight paths of `keys` (see [`dims_lanes`]):
+/// `out[slot][l]` is slot `slot` of vertex `bounce` of lane `l`.
 #[inline(always)]
-pub fn vertex_lanes(rng: &Rng, samples: &[u32; LANES8], bounce: u32) -> [[f32; LANES8]; 6] {
+pub fn vertex_lanes(keys: &LaneKeys, bounce: u32) -> [[f32; LANES8]; 6] {
     const _: () = assert!(Dim::PER_BOUNCE == 6);
-    let [a, b, c] = dims_lanes::<3>(rng, samples, Dim::at(bounce, 0));
+    let [a, b, c] = dims_lanes::<3>(keys, Dim::at(bounce, 0));
     [a[0], a[1], b[0], b[1], c[0], c[1]]
 }
 
-/// [`Rng::pixel_and_first_vertex`] of eight samples of one pixel (see
+/// [`Rng::pixel_and_first_vertex`] of the eight paths of `keys` (see
 /// [`dims_lanes`]): the jitters `[x, y]`, then the first vertex's slots.
 #[inline(always)]
-pub fn pixel_and_first_vertex_lanes(
-    rng: &Rng,
-    samples: &[u32; LANES8],
-) -> ([[f32; LANES8]; 2], [[f32; LANES8]; 6]) {
+pub fn pixel_and_first_vertex_lanes(keys: &LaneKeys) -> ([[f32; LANES8]; 2], [[f32; LANES8]; 6]) {
     const _: () = assert!(Dim::PIXEL_X == 0 && Dim::at(0, 0) == 2);
-    let [j, a, b, c] = dims_lanes::<4>(rng, samples, Dim::PIXEL_X);
+    let [j, a, b, c] = dims_lanes::<4>(keys, Dim::PIXEL_X);
     (j, [a[0], a[1], b[0], b[1], c[0], c[1]])
 }
 
