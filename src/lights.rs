@@ -456,9 +456,11 @@ impl LightList {
                 Some((i, 1.0 / n as f32))
             }
             LightPick::Power => {
+                // `find`, not `sample_discrete`: the remapped `u` is not
+                // needed, and out of line its division is still paid.
                 let d = self.power_dist.as_ref()?;
-                let (i, pmf, _) = d.sample_discrete(u);
-                Some((i, pmf))
+                let i = d.find(u);
+                Some((i, d.pmf(i)))
             }
             LightPick::Contribution => {
                 if self.clusters.is_empty() {

@@ -126,8 +126,9 @@ pub(super) fn render_tile<const S: u32>(
 }
 
 /// The radiance of the first `live` paths of `keys` (lane `l` through pixel
-/// `xy[l]`), stepped side by side vertex by vertex.
-#[inline(always)]
+/// `xy[l]`), stepped side by side vertex by vertex. One copy out of line for
+/// both kinds of group: inlined, each got its own copy of the path code.
+#[inline(never)]
 #[allow(clippy::needless_range_loop)] // lane loops
 fn run_lanes<const S: u32>(
     ps: &PreparedScene,
