@@ -464,8 +464,9 @@ fn sobol_sampler_is_unbiased_and_beats_independent_samples_at_equal_spp() {
 /// so only the f64 sums' grouping over passes may differ (~1e-16 relative),
 /// while one value off by one f32 ulp in one lane moves a sum by ≥ ~4e-9.
 /// A render's first pass has one sample and its second the rest: 13 spp
-/// leaves the last group of a pixel's lanes part-empty, 3 spp makes a second
-/// pass of two samples across pixels. All three sizes leave partial tiles:
+/// leaves the last group of a pixel's lanes part-empty, 11 spp two samples
+/// after its group of eight, which run across pixels, and 3 spp makes a
+/// second pass of two samples across pixels. All three sizes leave partial tiles:
 /// 23×13 tiles of 3×4 and 4×1 pixels, whose last groups across pixels have
 /// 4 lanes, and 21×21 a corner tile of 5×5, whose last pixel runs one path
 /// at a time (and sees the box, which the corners of 23×13 do not). The
@@ -496,7 +497,7 @@ fn eight_lane_tiles_equal_the_one_path_kernel() {
             RenderSettings {
                 sampler: Sampler::Independent,
                 max_depth: 3,
-                ..settings(20, 12, 13, 4)
+                ..settings(20, 12, 11, 4)
             },
         ),
         (

@@ -41,9 +41,10 @@ fn lane<const K: usize>(rows: &[[f32; LANES]; K], l: usize) -> [f32; K] {
     std::array::from_fn(|k| rows[k][l])
 }
 
-/// One tile's sums over `samples`: eight samples of a pixel at a time, or,
-/// in a pass of fewer than [`MIN_LIVE`] samples (a render's first pass, and
-/// every pass of a large or slow render), one sample of eight pixels.
+/// One tile's sums over `samples`: eight samples of a pixel at a time (the
+/// last group of at least [`MIN_LIVE`]), then the samples left, fewer than
+/// `MIN_LIVE` per pixel (all of a render's first pass, and of every pass of
+/// a large or slow render), one sample of eight pixels at a time.
 #[allow(clippy::needless_range_loop)] // lane loops
 pub(super) fn render_tile<const S: u32>(
     ps: &PreparedScene,
@@ -57,69 +58,54 @@ pub(super) fn render_tile<const S: u32>(
     let flags = PathFlags::new::<S>(ps, params);
     let xy_of = |i: u32| (x0 + i % w, y0 + i / w);
     let pixel_of = |(x, y): (u32, u32)| y * params.width + x;
-    if samples.len() < MIN_LIVE {
-        // Each sample in turn, so that a pixel's sums take its samples in order.
-        for s in samples {
-            for i0 in (0..w * h).step_by(LANES) {
-                let live = ((w * h - i0) as usize).min(LANES);
-                let xy: [(u32, u32); LANES] = std::array::from_fn(|l| xy_of(i0 + l as u32));
-                if live < MIN_LIVE {
-                    for l in 0..live {
-                        let rng = Rng::new(pixel_of(xy[l]), s, params.seed, params.sampler);
-                        let v = one_path::<S>(ps, params, xy[l], &rng, &mut result.rays);
-                        result.add(i0 as usize + l, v);
-                    }
-                    continue;
-                }
-                // Lanes past `live` repeat pixels and draw values nobody reads.
-                let keys = LaneKeys::pixels(xy.map(pixel_of), s, params.seed, params.sampler);
-                let done = run_lanes::<S>(ps, params, &flags, &keys, &xy, live, &mut result);
-                for l in 0..live {
-                    result.add(i0 as usize + l, done[l].into());
-                }
-            }
-        }
-        return result;
-    }
-    for i in 0..w * h {
+    let groups = match samples.len() % LANES {
+        r if r >= MIN_LIVE => samples.len().div_ceil(LANES),
+        _ => samples.len() / LANES,
+    };
+    let grouped = (samples.start + (groups * LANES) as u32).min(samples.end);
+    let per_pixel = if grouped > samples.start { w * h } else { 0 };
+    for i in 0..per_pixel {
         let (x, y) = xy_of(i);
         let pixel = pixel_of((x, y));
         let cache = (params.sampler == Sampler::Sobol).then(|| PixelSeeds::new(pixel, params.seed));
-        let rng_of = |s: u32| match &cache {
-            Some(seeds) => Rng::with_pixel_seeds(seeds, s),
-            None => Rng::new(pixel, s, params.seed, params.sampler),
+        let rng = match &cache {
+            Some(seeds) => Rng::with_pixel_seeds(seeds, samples.start),
+            None => Rng::new(pixel, samples.start, params.seed, params.sampler),
         };
-        // The lane draws read the pixel and seeds, not the sample index.
-        let rng = rng_of(samples.start);
-        // Groups of eight, then a last one of at least `MIN_LIVE`.
-        let groups = match samples.len() % LANES {
-            r if r >= MIN_LIVE => samples.len().div_ceil(LANES),
-            _ => samples.len() / LANES,
-        };
-        let grouped = (samples.start + (groups * LANES) as u32).min(samples.end);
         for s0 in (samples.start..grouped).step_by(LANES) {
             let live = ((grouped - s0) as usize).min(LANES);
-            // Lanes past `live` draw values nobody reads.
+            // The lane draws read `rng`'s pixel and seeds, not its sample
+            // index. Lanes past `live` draw values nobody reads.
             let keys = LaneKeys::one_pixel(&rng, std::array::from_fn(|l| s0 + l as u32));
-            let done = run_lanes::<S>(
-                ps,
-                params,
-                &flags,
-                &keys,
-                &[(x, y); LANES],
-                live,
-                &mut result,
-            );
+            let xy = [(x, y); LANES];
+            let done = run_lanes::<S>(ps, params, &flags, &keys, &xy, live, &mut result);
             for l in 0..live {
                 result.add(i as usize, done[l].into());
             }
         }
-        // Fewer samples than `MIN_LIVE` run one at a time: a group draws
-        // every vertex's values for all eight lanes, and with one sample
-        // in it ran 1.6× slower so.
-        for s in grouped..samples.end {
-            let v = one_path::<S>(ps, params, (x, y), &rng_of(s), &mut result.rays);
-            result.add(i as usize, v);
+    }
+    // Each sample in turn, so that a pixel's sums take its samples in order.
+    for s in grouped..samples.end {
+        for i0 in (0..w * h).step_by(LANES) {
+            let live = ((w * h - i0) as usize).min(LANES);
+            let xy: [(u32, u32); LANES] = std::array::from_fn(|l| xy_of(i0 + l as u32));
+            // A tile's last few pixels run one at a time: a group draws
+            // every vertex's values for all eight lanes, and with one path
+            // in it ran 1.6× slower so.
+            if live < MIN_LIVE {
+                for l in 0..live {
+                    let rng = Rng::new(pixel_of(xy[l]), s, params.seed, params.sampler);
+                    let v = one_path::<S>(ps, params, xy[l], &rng, &mut result.rays);
+                    result.add(i0 as usize + l, v);
+                }
+                continue;
+            }
+            // Lanes past `live` repeat pixels and draw values nobody reads.
+            let keys = LaneKeys::pixels(xy.map(pixel_of), s, params.seed, params.sampler);
+            let done = run_lanes::<S>(ps, params, &flags, &keys, &xy, live, &mut result);
+            for l in 0..live {
+                result.add(i0 as usize + l, done[l].into());
+            }
         }
     }
     result
