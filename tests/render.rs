@@ -463,10 +463,9 @@ fn sobol_sampler_is_unbiased_and_beats_independent_samples_at_equal_spp() {
 /// the same pixels and samples: the per-sample values are the same f32 bits,
 /// so only the f64 sums' grouping over passes may differ (~1e-16 relative),
 /// while one value off by one f32 ulp in one lane moves a sum by ≥ ~4e-9.
-/// A render's first pass has one sample and its second the rest: 13 spp
-/// leaves the last group of a pixel's lanes part-empty, 11 spp two samples
-/// after its group of eight, which run across pixels, and 3 spp makes a
-/// second pass of two samples across pixels. All three sizes leave partial tiles:
+/// A render's first pass has one sample and its second the rest: 13 and
+/// 11 spp leave four and two samples after a pixel's group of eight, which
+/// run across pixels, and 3 spp makes a second pass of two samples. All three sizes leave partial tiles:
 /// 23×13 tiles of 3×4 and 4×1 pixels, whose last groups across pixels have
 /// 4 lanes, and 21×21 a corner tile of 5×5, whose last pixel runs one path
 /// at a time (and sees the box, which the corners of 23×13 do not). The

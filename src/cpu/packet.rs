@@ -32,7 +32,7 @@ use glam::Vec3;
 /// Paths side by side.
 pub(super) const LANES: usize = LANES8;
 
-/// The fewest samples a lane group runs (see the tail of [`render_tile`]).
+/// The fewest paths a lane group runs (a tile's last few pixels run one at a time).
 const MIN_LIVE: usize = 4;
 
 /// Slot `l` of every row of `rows`: one lane's values.
@@ -41,10 +41,10 @@ fn lane<const K: usize>(rows: &[[f32; LANES]; K], l: usize) -> [f32; K] {
     std::array::from_fn(|k| rows[k][l])
 }
 
-/// One tile's sums over `samples`: eight samples of a pixel at a time (the
-/// last group of at least [`MIN_LIVE`]), then the samples left, fewer than
-/// `MIN_LIVE` per pixel (all of a render's first pass, and of every pass of
-/// a large or slow render), one sample of eight pixels at a time.
+/// One tile's sums over `samples`: eight samples of a pixel at a time, then
+/// the samples left, fewer than eight per pixel (all of a render's first
+/// pass, and of every pass of a large or slow render), one sample of eight
+/// pixels at a time. So every group but a tile's last is full.
 #[allow(clippy::needless_range_loop)] // lane loops
 pub(super) fn render_tile<const S: u32>(
     ps: &PreparedScene,
@@ -58,11 +58,7 @@ pub(super) fn render_tile<const S: u32>(
     let flags = PathFlags::new::<S>(ps, params);
     let xy_of = |i: u32| (x0 + i % w, y0 + i / w);
     let pixel_of = |(x, y): (u32, u32)| y * params.width + x;
-    let groups = match samples.len() % LANES {
-        r if r >= MIN_LIVE => samples.len().div_ceil(LANES),
-        _ => samples.len() / LANES,
-    };
-    let grouped = (samples.start + (groups * LANES) as u32).min(samples.end);
+    let grouped = samples.start + (samples.len() / LANES * LANES) as u32;
     let per_pixel = if grouped > samples.start { w * h } else { 0 };
     for i in 0..per_pixel {
         let (x, y) = xy_of(i);
@@ -73,13 +69,11 @@ pub(super) fn render_tile<const S: u32>(
             None => Rng::new(pixel, samples.start, params.seed, params.sampler),
         };
         for s0 in (samples.start..grouped).step_by(LANES) {
-            let live = ((grouped - s0) as usize).min(LANES);
-            // The lane draws read `rng`'s pixel and seeds, not its sample
-            // index. Lanes past `live` draw values nobody reads.
+            // The lane draws read `rng`'s pixel and seeds, not its sample index.
             let keys = LaneKeys::one_pixel(&rng, std::array::from_fn(|l| s0 + l as u32));
             let xy = [(x, y); LANES];
-            let done = run_lanes::<S>(ps, params, &flags, &keys, &xy, live, &mut result);
-            for l in 0..live {
+            let done = run_lanes::<S>(ps, params, &flags, &keys, &xy, LANES, &mut result);
+            for l in 0..LANES {
                 result.add(i as usize, done[l].into());
             }
         }
