@@ -1,7 +1,8 @@
 //! The CPU renderer's tile loop: eight samples of one pixel side by side,
-//! one per lane, vertex by vertex; in a pass of fewer samples than that
-//! takes (a render's first pass, and every pass of a large image or a slow
-//! scene, which aims at half a second), one sample of eight pixels instead.
+//! one per lane, vertex by vertex; the samples left over, fewer than eight
+//! per pixel (all of a render's first pass, and of every pass of a large
+//! image or a slow scene, since passes aim at half a second), one sample of
+//! eight pixels side by side.
 //!
 //! Each lane runs the one-path kernel's own code ([`super::kernel`]'s
 //! `Path::start`, `at_hit` and `leave`, the halves of `trace_path`) and the
@@ -59,6 +60,7 @@ pub(super) fn render_tile<const S: u32>(
     let xy_of = |i: u32| (x0 + i % w, y0 + i / w);
     let pixel_of = |(x, y): (u32, u32)| y * params.width + x;
     let grouped = samples.start + (samples.len() / LANES * LANES) as u32;
+    // No pixel seeds to hash where no pixel has a group.
     let per_pixel = if grouped > samples.start { w * h } else { 0 };
     for i in 0..per_pixel {
         let (x, y) = xy_of(i);
@@ -94,7 +96,8 @@ pub(super) fn render_tile<const S: u32>(
                 }
                 continue;
             }
-            // Lanes past `live` repeat pixels and draw values nobody reads.
+            // Lanes past `live` draw values, for pixels past the tile, that
+            // nobody reads.
             let keys = LaneKeys::pixels(xy.map(pixel_of), s, params.seed, params.sampler);
             let done = run_lanes::<S>(ps, params, &flags, &keys, &xy, live, &mut result);
             for l in 0..live {
