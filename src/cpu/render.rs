@@ -3,7 +3,8 @@
 //! the render is cancelled. A cancel is seen between tiles; the pass it cuts
 //! short is dropped whole, so every pixel keeps the same sample count.
 //!
-//! Each tile runs eight samples of a pixel side by side ([`super::packet`]).
+//! Each tile runs eight samples of a pixel side by side, and what samples
+//! are left one sample of eight pixels side by side ([`super::packet`]).
 //! Every pixel's samples are summed in sample order and every random number
 //! depends only on (pixel, sample, dimension, seed), so the image is the same
 //! bytes for any thread count and any pass schedule.
