@@ -254,7 +254,7 @@ pub fn trace_path_with<const S: u32>(
 
 /// [`trace_path_with`] with the path's random numbers given: `rng` must be
 /// the one of pixel `(x, y)`. The CPU renderer's tiles run this loop's
-/// halves ([`at_hit`], [`leave`]) for eight samples side by side
+/// halves ([`at_hit`], [`leave`]) for eight paths side by side
 /// (`cpu::packet`), the same bits per sample.
 #[inline]
 pub fn trace_path_rng<const S: u32>(

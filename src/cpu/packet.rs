@@ -156,9 +156,10 @@ fn run_lanes<const S: u32>(
     done
 }
 
-/// [`trace_path_rng`] kept out of line: inlined beside the lane loop, it
-/// grew the tile loop past the compiler's inlining budget for the path
-/// code the lanes share, and the whole loop ran slower.
+/// [`trace_path_rng`] kept out of line, as the lane loop is: measured when
+/// the lane loop still sat in the tile loop, inlining it beside that grew
+/// the tile loop past the compiler's inlining budget for the path code the
+/// lanes share, and the whole loop ran slower.
 #[inline(never)]
 fn one_path<const S: u32>(
     ps: &PreparedScene,
