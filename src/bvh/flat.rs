@@ -92,7 +92,7 @@ pub type FlatHit = (usize, f32, f32, f32);
 
 /// One group's per-lane results, before the division: a lane's `t` is
 /// `t_scaled / det` and its barycentrics `v / det`, `w / det`, computed by
-/// [`GroupHits::finish`] only for the few lanes in `mask` (a vector division
+/// [`GroupHits::end`] only for the few lanes in `mask` (a vector division
 /// of every lane cost more than the scalar ones of the candidates).
 struct GroupHits<const N: usize> {
     t_scaled: [f32; N],
@@ -136,20 +136,28 @@ impl<const N: usize> TriGroup<N> {
     /// lowest position on ties).
     #[inline(always)]
     pub fn closest(&self, pre: &RayPrecomp, t_max: f32) -> Option<FlatHit> {
+        let mut best = Closest::none(t_max);
+        self.fold_closest(pre, &mut best);
+        best.hit()
+    }
+
+    /// Folds this group's hits into `best`: a hit with `0 < t < best.t`
+    /// replaces it, the lowest lane on ties (lanes ascending, `<`). Each
+    /// candidate is kept or not by selects: whether a lane beats the hit so
+    /// far is a coin flip the branch predictor lost about once per ray.
+    #[inline(always)]
+    fn fold_closest(&self, pre: &RayPrecomp, best: &mut Closest) {
         // Made here rather than returned from a helper, which copied the
         // 256 bytes of hits out (3.7 % of a Cornell-box sample, measured).
-        let mut h = test_group(pre, self, t_max);
-        h.rescue_zeros(pre, self, t_max);
-        let mut best = None;
-        let mut t_max = t_max;
-        // The least `t`, the lowest lane on ties (lanes ascending, `<`).
+        let mut h = test_group(pre, self, best.t);
+        h.rescue_zeros(pre, self, best.t);
         for lane in lanes_of(h.mask) {
-            if let Some((t, b1, b2)) = h.finish(lane, t_max) {
-                t_max = t;
-                best = Some((self.first as usize + lane, t, b1, b2));
-            }
+            let (t, b1, b2) = h.end(lane);
+            best.keep_if(
+                (t > 0.0) & (t < best.t),
+                (self.first as usize + lane, t, b1, b2),
+            );
         }
-        best
     }
 
     /// The lowest position in this group of a triangle hit with `0 < t < t_max`.
@@ -158,7 +166,7 @@ impl<const N: usize> TriGroup<N> {
         let mut h = test_group(pre, self, t_max);
         h.rescue_zeros(pre, self, t_max);
         lanes_of(h.mask)
-            .find(|&l| h.finish(l, t_max).is_some())
+            .find(|&l| h.hits(l, t_max))
             .map(|lane| self.first as usize + lane)
     }
 
@@ -182,15 +190,11 @@ impl Flat {
     /// The hit with the least `t` in `0 < t < t_max` (the lowest position on ties).
     #[inline]
     pub fn closest(&self, pre: &RayPrecomp, t_max: f32) -> Option<FlatHit> {
-        let mut best = None;
-        let mut t_max = t_max;
+        let mut best = Closest::none(t_max);
         for group in &self.groups {
-            if let Some(hit) = group.closest(pre, t_max) {
-                t_max = hit.1;
-                best = Some(hit);
-            }
+            group.fold_closest(pre, &mut best);
         }
-        best
+        best.hit()
     }
 
     /// The lowest position of a triangle hit with `0 < t < t_max`, if any.
@@ -200,14 +204,59 @@ impl Flat {
     }
 }
 
-impl<const N: usize> GroupHits<N> {
-    /// The end of the scalar test in `lane`: `(t, b1, b2)` if the rounded
-    /// `t` lies in `0 < t < t_max`.
+/// The closest hit so far of [`TriGroup::fold_closest`]: `t` is the bound a
+/// hit must beat, `pos` is `usize::MAX` while there is none.
+#[derive(Clone, Copy)]
+struct Closest {
+    t: f32,
+    pos: usize,
+    b1: f32,
+    b2: f32,
+}
+
+impl Closest {
     #[inline(always)]
-    fn finish(&self, lane: usize, t_max: f32) -> Option<(f32, f32, f32)> {
+    fn none(t_max: f32) -> Closest {
+        Closest {
+            t: t_max,
+            pos: usize::MAX,
+            b1: 0.0,
+            b2: 0.0,
+        }
+    }
+
+    /// `(pos, t, b1, b2)` in place of the hit so far where `better`, by a
+    /// select per field (no branch).
+    #[inline(always)]
+    fn keep_if(&mut self, better: bool, (pos, t, b1, b2): FlatHit) {
+        use std::hint::select_unpredictable as pick;
+        self.t = pick(better, t, self.t);
+        self.pos = pick(better, pos, self.pos);
+        self.b1 = pick(better, b1, self.b1);
+        self.b2 = pick(better, b2, self.b2);
+    }
+
+    #[inline(always)]
+    fn hit(self) -> Option<FlatHit> {
+        (self.pos != usize::MAX).then_some((self.pos, self.t, self.b1, self.b2))
+    }
+}
+
+impl<const N: usize> GroupHits<N> {
+    /// The end of the scalar test in `lane`, its division: `(t, b1, b2)`.
+    /// A hit if the rounded `t` lies in `0 < t < t_max`.
+    #[inline(always)]
+    fn end(&self, lane: usize) -> (f32, f32, f32) {
         let inv_det = 1.0 / self.det[lane];
         let t = self.t_scaled[lane] * inv_det;
-        (t > 0.0 && t < t_max).then(|| (t, self.v[lane] * inv_det, self.w[lane] * inv_det))
+        (t, self.v[lane] * inv_det, self.w[lane] * inv_det)
+    }
+
+    /// Whether the rounded `t` of `lane` lies in `0 < t < t_max`.
+    #[inline(always)]
+    fn hits(&self, lane: usize, t_max: f32) -> bool {
+        let t = self.t_scaled[lane] * (1.0 / self.det[lane]);
+        t > 0.0 && t < t_max
     }
 
     /// [`GroupHits::rescue`] where some lane needs it.
@@ -219,7 +268,7 @@ impl<const N: usize> GroupHits<N> {
     }
 
     /// Replaces the lanes with a zero edge function by the scalar test's
-    /// answer, stored with `det = 1` so that [`GroupHits::finish`] returns it
+    /// answer, stored with `det = 1` so that [`GroupHits::end`] returns it
     /// unchanged (`x / 1 = x·1 = x` exactly).
     #[cold]
     fn rescue(&mut self, pre: &RayPrecomp, g: &TriGroup<N>, t_max: f32) {

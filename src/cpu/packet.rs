@@ -130,14 +130,20 @@ fn run_lanes<const S: u32>(
         paths[l] = Some(Path::start(ray, lane(&u0, l), &mut result.rays));
     }
     let mut done = [[0f32; 3]; LANES];
-    let mut going = live;
+    // The lanes still going, ascending: compacted after every vertex without
+    // a branch, so that the lane loop does not test (and mispredict) the
+    // lanes whose paths have ended.
+    let mut going: [u8; LANES] = std::array::from_fn(|l| l as u8);
+    let mut n_going = live;
     let mut bounce = 0;
-    while going > 0 {
+    while n_going > 0 {
         // Drawn before the rays (see the module's comment).
         let u_next = vertex_lanes(keys, bounce + 1);
-        for l in 0..live {
+        let mut kept = 0;
+        for i in 0..n_going {
+            let l = usize::from(going[i]);
             let Some(path) = &mut paths[l] else {
-                continue;
+                unreachable!("lane {l} is going")
             };
             let hit = ps.bvh.intersect(&path.ray);
             let v = at_hit::<S>(ps, params, flags, path, hit, &mut result.rays);
@@ -145,12 +151,12 @@ fn run_lanes<const S: u32>(
                 let u = lane(&u_next, l);
                 leave::<S>(ps, params, flags, path, &v, u, &mut result.rays)
             });
-            if !on {
-                done[l] = path.radiance.to_array();
-                paths[l] = None;
-                going -= 1;
-            }
+            // The sum so far; the last vertex's stays.
+            done[l] = path.radiance.to_array();
+            going[kept] = l as u8;
+            kept += usize::from(on);
         }
+        n_going = kept;
         bounce += 1;
     }
     done

@@ -65,20 +65,17 @@ pub struct TriHit {
     pub b2: f32,
 }
 
-#[inline]
+/// The axis of `v`'s largest magnitude, ties to the later axis: `x` only
+/// where it beats both others, `y` where it beats `z` and not `x`, else `z`
+/// (a NaN too). Branch-free: for diffuse rays each comparison is a coin
+/// flip, and as nested `if`s they mispredicted about once per ray
+/// (callgrind's branch simulation of the Cornell box).
+#[inline(always)]
 fn max_dim(v: Vec3) -> usize {
     let a = v.abs();
-    if a.x > a.y {
-        if a.x > a.z {
-            0
-        } else {
-            2
-        }
-    } else if a.y > a.z {
-        1
-    } else {
-        2
-    }
+    let x_wins = (a.x > a.y) & (a.x > a.z);
+    let y_wins = !(a.x > a.y) & (a.y > a.z);
+    2 - 2 * usize::from(x_wins) - usize::from(y_wins)
 }
 
 impl RayPrecomp {
@@ -88,15 +85,19 @@ impl RayPrecomp {
         let kz = max_dim(d);
         // The next axis, cyclically (a table: `% 3` costs a multiply per ray).
         const NEXT: [usize; 3] = [1, 2, 0];
-        let mut kx = NEXT[kz];
-        let mut ky = NEXT[kx];
-        if d[kz] < 0.0 {
-            std::mem::swap(&mut kx, &mut ky);
-        }
+        let (kx, ky) = (NEXT[kz], NEXT[NEXT[kz]]);
+        // Arrays, not `Vec3[k]`: glam indexes a vector through a `match`,
+        // a branch on `k` per access. The swap keeps the winding for a
+        // negative `d[kz]` and is a select, for the same reason as `max_dim`.
         let da = d.to_array();
+        let flip = da[kz] < 0.0;
+        let (kx, ky) = (
+            std::hint::select_unpredictable(flip, ky, kx),
+            std::hint::select_unpredictable(flip, kx, ky),
+        );
         let inv_dir = Vec3A::ONE / Vec3A::from(d);
         // `1/d[kz]`, the same correctly rounded quotient, without a second division.
-        let sz = inv_dir[kz];
+        let sz = inv_dir.to_array()[kz];
         RayPrecomp {
             origin: ray.origin.into(),
             inv_dir,
