@@ -14,7 +14,8 @@
 //! pairs filled three lanes of a 128-bit vector; the samples of one pixel
 //! also share their pair seeds, which eight pixels hash lane by lane. The
 //! lanes step together: each vertex's values are drawn for all eight while
-//! any path goes on (a finished path's lane idles until the last ends), and
+//! any path goes on (a finished path's lane idles until the last ends; the
+//! lane loop walks only the lanes still going), and
 //! before the rays, which do not need them, so that their multiply chains
 //! overlap the tests. `BENCHMARKS.md` ("Since 7dde3f6", "Since 8f04b4f") has
 //! the gains and the variants that lost.
