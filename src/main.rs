@@ -229,7 +229,7 @@ impl Progress for Bar {
                 b.set_length(target as u64);
             }
             b.set_position(spp as u64);
-        } else if self.log && self.last_log.map_or(true, |t| elapsed >= t + LOG_EVERY) {
+        } else if self.log && self.last_log.is_none_or(|t| elapsed >= t + LOG_EVERY) {
             self.last_log = Some(elapsed);
             let of = if target == u32::MAX {
                 String::new()

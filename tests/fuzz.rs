@@ -146,7 +146,7 @@ fn glb_parts(glb: &[u8]) -> Option<(Vec<u8>, Vec<u8>)> {
 /// A GLB with `json` as its JSON chunk (padded with spaces) and `rest` after it.
 fn glb_with(json: &[u8], rest: &[u8]) -> Vec<u8> {
     let mut json = json.to_vec();
-    while json.len() % 4 != 0 {
+    while !json.len().is_multiple_of(4) {
         json.push(b' ');
     }
     let total = 12 + 8 + json.len() + rest.len();

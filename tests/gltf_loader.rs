@@ -668,7 +668,7 @@ fn glb_roundtrip_loads() {
     let mut d = doc(&TRI, &[0, 1, 2], "unused");
     d["buffers"][0].as_object_mut().unwrap().remove("uri");
     let mut js = serde_json::to_vec(&d).unwrap();
-    while js.len() % 4 != 0 {
+    while !js.len().is_multiple_of(4) {
         js.push(b' ');
     }
     let mut glb = b"glTF".to_vec();

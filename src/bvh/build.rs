@@ -611,7 +611,7 @@ fn best_binned_split<const N: usize>(
             continue;
         }
         if let Some((k, cost)) = *axis {
-            if best.map_or(true, |(_, _, c)| cost < c) {
+            if best.is_none_or(|(_, _, c)| cost < c) {
                 best = Some((a, k, cost));
             }
         }
@@ -1079,7 +1079,7 @@ mod tests {
             }
             let cost =
                 params.c_trav * area + params.c_isect * (acc.area() * cnt as f32 + right_cost[k]);
-            if best.map_or(true, |(_, c)| cost < c) {
+            if best.is_none_or(|(_, c)| cost < c) {
                 best = Some((k, cost));
             }
         }

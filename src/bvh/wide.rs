@@ -220,7 +220,7 @@ impl Shape<'_> {
             let mut open: Option<(usize, f32)> = None;
             for (k, &(i, range)) in lanes[..n].iter().enumerate() {
                 let area = self.nodes[i].bounds().area();
-                if range.is_none() && open.map_or(true, |(_, a)| area > a) {
+                if range.is_none() && open.is_none_or(|(_, a)| area > a) {
                     open = Some((k, area));
                 }
             }

@@ -124,7 +124,7 @@ pub fn mc_stratified<F: Fn(f64) -> f64>(
     if n == 0 || strata == 0 {
         return Err(EstimatorError::NoSamples);
     }
-    if n % strata != 0 {
+    if !n.is_multiple_of(strata) {
         return Err(EstimatorError::NotMultiple { n, strata });
     }
     let per = n / strata;
@@ -154,7 +154,7 @@ pub fn mc_stratified_2d<F: Fn(f64, f64) -> f64>(
     if k * k != strata {
         return Err(EstimatorError::NotSquare { strata });
     }
-    if n % strata != 0 {
+    if !n.is_multiple_of(strata) {
         return Err(EstimatorError::NotMultiple { n, strata });
     }
     let per = n / strata;

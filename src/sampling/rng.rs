@@ -253,13 +253,13 @@ pub struct Rng<'a> {
 }
 
 const _: () = assert!(
-    Dim::PIXEL_X % 2 == 0
+    Dim::PIXEL_X.is_multiple_of(2)
         && Dim::PIXEL_Y == Dim::PIXEL_X + 1
-        && Dim::FIRST_BOUNCE % 2 == 0
-        && Dim::PER_BOUNCE % 2 == 0
-        && Dim::LIGHT_U % 2 == 0
+        && Dim::FIRST_BOUNCE.is_multiple_of(2)
+        && Dim::PER_BOUNCE.is_multiple_of(2)
+        && Dim::LIGHT_U.is_multiple_of(2)
         && Dim::LIGHT_V == Dim::LIGHT_U + 1
-        && Dim::BSDF_U % 2 == 0
+        && Dim::BSDF_U.is_multiple_of(2)
         && Dim::BSDF_V == Dim::BSDF_U + 1,
     "every 2D decision is one aligned pair of dimensions"
 );
@@ -334,7 +334,7 @@ impl<'a> Rng<'a> {
     #[inline(always)]
     #[allow(clippy::needless_range_loop)] // lane loops, written for the vectoriser
     pub fn dims8(&self, d0: u32, pairs: usize) -> [f32; LANES8] {
-        debug_assert!(d0 % 2 == 0, "pairs start at even dimensions");
+        debug_assert!(d0.is_multiple_of(2), "pairs start at even dimensions");
         debug_assert!((1..=LANES8 / 2).contains(&pairs));
         let mut out = [0.0f32; LANES8];
         match self.sampler {
@@ -449,7 +449,7 @@ impl<'a> LaneKeys<'a> {
 #[inline(always)]
 #[allow(clippy::needless_range_loop)] // lane loops, written for the vectoriser
 fn dims_lanes<const PAIRS: usize>(keys: &LaneKeys, d0: u32) -> [[[f32; LANES8]; 2]; PAIRS] {
-    debug_assert!(d0 % 2 == 0, "pairs start at even dimensions");
+    debug_assert!(d0.is_multiple_of(2), "pairs start at even dimensions");
     let mut out = [[[0.0f32; LANES8]; 2]; PAIRS];
     let (pixels, samples) = (&keys.pixels, &keys.samples);
     match keys.sampler {

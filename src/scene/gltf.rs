@@ -783,7 +783,7 @@ impl<'a> Loader<'a> {
             }));
             self.scene
                 .tri_material
-                .extend(std::iter::repeat(mat).take(p.tris.len()));
+                .extend(std::iter::repeat_n(mat, p.tris.len()));
         }
         Ok(())
     }

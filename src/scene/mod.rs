@@ -139,7 +139,7 @@ impl Enclosure {
                 (self.min[k], 2 * k as u8)
             };
             let t = (plane - o) / d;
-            if best.map_or(true, |(bt, _)| t < bt) {
+            if best.is_none_or(|(bt, _)| t < bt) {
                 best = Some((t, face));
             }
         }

@@ -80,7 +80,7 @@ fn random_triangle(rng: &mut SplitMix) -> [Vec3; 3] {
             _ => {
                 let axis = (rng.next_u64() % 3) as usize;
                 let size = 10f64.powf(rng.range(-8.0, 8.0));
-                let plane = if rng.next_u64() % 2 == 0 {
+                let plane = if rng.next_u64().is_multiple_of(2) {
                     0.0
                 } else {
                     rng.sign() * size * 10f64.powf(rng.range(-3.0, 3.0))
