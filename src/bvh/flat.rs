@@ -255,7 +255,7 @@ impl<const N: usize> GroupHits<N> {
     /// Whether the rounded `t` of `lane` lies in `0 < t < t_max`.
     #[inline(always)]
     fn hits(&self, lane: usize, t_max: f32) -> bool {
-        let t = self.t_scaled[lane] * (1.0 / self.det[lane]);
+        let (t, _, _) = self.end(lane);
         t > 0.0 && t < t_max
     }
 
