@@ -457,18 +457,19 @@ fn sobol_sampler_is_unbiased_and_beats_independent_samples_at_equal_spp() {
 }
 
 /// The CPU renderer runs a pixel's samples eight at a time, side by side,
-/// and a pass of fewer samples one sample of eight pixels at a time
-/// (`cpu::packet`); each lane must still compute exactly the one-path
+/// and the samples a pass leaves after those groups one sample of eight
+/// pixels at a time (`cpu::packet`); each lane must still compute exactly the one-path
 /// kernel's sample. Its per-pixel sums must equal those of `trace_path` over
 /// the same pixels and samples: the per-sample values are the same f32 bits,
 /// so only the f64 sums' grouping over passes may differ (~1e-16 relative),
 /// while one value off by one f32 ulp in one lane moves a sum by ≥ ~4e-9.
 /// A render's first pass has one sample and its second the rest: 13 and
 /// 11 spp leave four and two samples after a pixel's group of eight, which
-/// run across pixels, and 3 spp makes a second pass of two samples. All three sizes leave partial tiles:
-/// 23×13 tiles of 3×4 and 4×1 pixels, whose last groups across pixels have
-/// 4 lanes, and 21×21 a corner tile of 5×5, whose last pixel runs one path
-/// at a time (and sees the box, which the corners of 23×13 do not). The
+/// run across pixels, and 3 spp makes a second pass of two samples. All
+/// three sizes leave partial tiles: 23×13 tiles of 3×4 and 4×1 pixels,
+/// whose last groups across pixels have 4 lanes, and 21×21 a corner tile
+/// of 5×5, whose last pixel runs one path at a time (and sees the box,
+/// which the corners of 23×13 do not). The
 /// scenes cover NEE with the light CDF, MIS with the contribution pick, both
 /// samplers, textures with a sky, and a depth limit.
 #[test]
