@@ -12,10 +12,12 @@
 //! builds for the host CPU). With the x86-64 baseline's 128-bit SSE the same
 //! loop is slower than the walk, so there [`super::Bvh`] never makes a `Flat`.
 //!
-//! Each lane computes exactly what [`crate::geometry::intersect_triangle`]
-//! computes (the same operations in the same order), and a lane with an
-//! edge function of exactly zero is re-tested by that scalar test, with its
-//! f64 recomputation.
+//! Each lane computes the edge functions, `det` and the scaled `t` of
+//! [`crate::geometry::intersect_triangle`] with the same operations in the
+//! same order, and decides by sign bits where the scalar test compares
+//! (`test_group`: the same decisions wherever a hit can follow); a lane with
+//! an edge function of exactly zero is re-tested by that scalar test, with
+//! its f64 recomputation.
 //! So `t` and the barycentrics are those of the scalar test bit for bit;
 //! among triangles at exactly the same `t` the flat test keeps the lowest
 //! position in `tri_order`, where the walk keeps the first it visits.
@@ -320,8 +322,11 @@ fn bit_mask<const N: usize>(flags: [bool; N]) -> u32 {
 }
 
 /// The watertight test of [`intersect_triangle`] in every lane of `g`, the
-/// same operations in the same order, written lane by lane without branches
-/// so that the compiler vectorises the loop.
+/// same arithmetic in the same order, written lane by lane without branches
+/// so that the compiler vectorises the loop. The decisions take 18 vector
+/// operations per eight lanes where the scalar test's comparisons took 31
+/// (Cornell box 128², 32 spp, one thread: +6 %, BENCHMARKS.md "Since
+/// fbe3372").
 #[inline(always)]
 fn test_group<const N: usize>(pre: &RayPrecomp, g: &TriGroup<N>, t_max: f32) -> GroupHits<N> {
     let (kx, ky, kz) = (pre.kx, pre.ky, pre.kz);
@@ -350,13 +355,23 @@ fn test_group<const N: usize>(pre: &RayPrecomp, g: &TriGroup<N>, t_max: f32) -> 
         let v = ax * cy - ay * cx;
         let w = bx * ay - by * ax;
         on_edge[i] = (u == 0.0) | (v == 0.0) | (w == 0.0);
-        let outside = ((u < 0.0) | (v < 0.0) | (w < 0.0)) & ((u > 0.0) | (v > 0.0) | (w > 0.0));
+        // The scalar test's decisions in fewer operations, exact for every
+        // lane with no zero edge function (the others go to the scalar test:
+        // `rescue`). There the three are non-zero, so "some u < 0 and some
+        // u > 0" is "the sign bits differ", and `det`, a sum of three of one
+        // sign, is not zero. Its sign folded into `ts` and the range, the
+        // two range tests of either sign become one: `ts·sgn(det) ≤ 0` or
+        // `> t_max·|det|` (`t_max·|det| = |t_max·det|` exactly). A lane
+        // whose edge function or `det` is NaN may pass either way: its `t`
+        // is NaN, which the end's `0 < t < t_max` rejects, as the scalar
+        // test's does.
+        let (ub, vb, wb) = (u.to_bits(), v.to_bits(), w.to_bits());
+        let mixed = ((ub ^ vb) | (ub ^ wb)) >> 31 != 0;
         let det = u + v + w;
         let ts = u * (sz * az) + v * (sz * bz) + w * (sz * cz);
-        let range = t_max * det;
-        let behind = ((det < 0.0) & ((ts >= 0.0) | (ts < range)))
-            | ((det > 0.0) & ((ts <= 0.0) | (ts > range)));
-        hit[i] = !(outside | (det == 0.0) | behind);
+        let ts_signed = f32::from_bits(ts.to_bits() ^ (det.to_bits() & 0x8000_0000));
+        let behind = (ts_signed <= 0.0) | (ts_signed > t_max * det.abs());
+        hit[i] = !(mixed | behind);
         t_scaled[i] = ts;
         dets[i] = det;
         vs[i] = v;
@@ -536,6 +551,56 @@ mod tests {
         assert!(hits > 5000, "{hits} hits");
         assert!(rescued > 500, "{rescued} groups rescued");
         assert!(rescued8 > 500, "{rescued8} groups of 8 rescued");
+    }
+
+    /// Coordinates whose edge functions, `det` or scaled `t` overflow to
+    /// ±inf or NaN, or underflow towards zero: the vector lanes' sign tests
+    /// must still agree with the scalar test's comparisons wherever a hit
+    /// could follow.
+    #[test]
+    fn flat_test_is_the_scalar_test_at_extreme_scales() {
+        const SCALES: [f32; 8] = [1e-12, 1e-13, 1e12, 1e13, 3e19, 1e25, 1e30, 3e38];
+        let (mut non_finite, mut hits) = (0, [0; SCALES.len()]);
+        for (k, scale) in SCALES.into_iter().enumerate() {
+            let tris: Vec<Tri> = scene(32, 20 + k as u32)
+                .into_iter()
+                .map(|t| t.map(|p| p * scale))
+                .collect();
+            let order: Vec<u32> = (0..32).collect();
+            let flat = Flat::new(|i| tris[i], &order);
+            for ray in rays(&tris, 2000, 30 + k as u32) {
+                // The same direction from the scaled origin reaches the
+                // scaled targets, at `t` scaled alike.
+                let ray = Ray {
+                    origin: ray.origin * scale,
+                    dir: ray.dir,
+                    t_max: ray.t_max * scale,
+                };
+                let pre = RayPrecomp::new(&ray);
+                let (closest, first) = brute(&tris, &order, &ray);
+                assert_eq!(
+                    bits(flat.closest(&pre, ray.t_max)),
+                    bits(closest),
+                    "{ray:?}"
+                );
+                assert_eq!(flat.any(&pre, ray.t_max), first, "{ray:?}");
+                hits[k] += usize::from(closest.is_some());
+                for g in &flat.groups {
+                    let h = test_group(&pre, g, ray.t_max);
+                    non_finite += (0..LANES)
+                        .filter(|&l| g.lanes >> l & 1 == 1)
+                        .filter(|&l| !(h.det[l].is_finite() && h.v[l].is_finite()))
+                        .count();
+                }
+            }
+        }
+        // The overflow must be reached, and hits found up to 3e19 (beyond,
+        // every `t` overflows and neither test finds any).
+        assert!(non_finite > 1000, "{non_finite} non-finite lanes");
+        assert!(
+            hits[..5].iter().all(|&h| h > 100),
+            "hits per scale: {hits:?}"
+        );
     }
 
     #[test]
