@@ -491,6 +491,25 @@ mod tests {
         h.map(|(pos, t, b1, b2)| (pos, [t, b1, b2].map(f32::to_bits)))
     }
 
+    /// Asserts that `flat`'s closest and any hit of `ray` are [`brute`]'s;
+    /// returns the ray's set-up and those two.
+    fn flat_agrees(
+        flat: &Flat,
+        tris: &[Tri],
+        order: &[u32],
+        ray: &Ray,
+    ) -> (RayPrecomp, Option<FlatHit>, Option<usize>) {
+        let pre = RayPrecomp::new(ray);
+        let (closest, first) = brute(tris, order, ray);
+        assert_eq!(
+            bits(flat.closest(&pre, ray.t_max)),
+            bits(closest),
+            "{ray:?}"
+        );
+        assert_eq!(flat.any(&pre, ray.t_max), first, "{ray:?}");
+        (pre, closest, first)
+    }
+
     #[test]
     fn flat_test_is_the_scalar_test_over_every_triangle() {
         let (mut hits, mut rescued, mut rescued8) = (0, 0, 0);
@@ -510,14 +529,7 @@ mod tests {
                 .map(|(g, ids)| TriGroup::new(|i| tris[i], 8 * g, ids))
                 .collect();
             for ray in rays(&tris, 3000, seed) {
-                let pre = RayPrecomp::new(&ray);
-                let (closest, first) = brute(&tris, &order, &ray);
-                assert_eq!(
-                    bits(flat.closest(&pre, ray.t_max)),
-                    bits(closest),
-                    "{ray:?}"
-                );
-                assert_eq!(flat.any(&pre, ray.t_max), first, "{ray:?}");
+                let (pre, closest, first) = flat_agrees(&flat, &tris, &order, &ray);
                 let mut t_max = ray.t_max;
                 let mut best = None;
                 for g in &eights {
@@ -576,14 +588,7 @@ mod tests {
                     dir: ray.dir,
                     t_max: ray.t_max * scale,
                 };
-                let pre = RayPrecomp::new(&ray);
-                let (closest, first) = brute(&tris, &order, &ray);
-                assert_eq!(
-                    bits(flat.closest(&pre, ray.t_max)),
-                    bits(closest),
-                    "{ray:?}"
-                );
-                assert_eq!(flat.any(&pre, ray.t_max), first, "{ray:?}");
+                let (pre, closest, _) = flat_agrees(&flat, &tris, &order, &ray);
                 hits[k] += usize::from(closest.is_some());
                 for g in &flat.groups {
                     let h = test_group(&pre, g, ray.t_max);
