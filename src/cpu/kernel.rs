@@ -268,21 +268,36 @@ pub fn trace_path_rng<const S: u32>(
     let flags = PathFlags::new::<S>(ps, p);
     let (jitter, u) = rng.pixel_and_first_vertex();
     let mut path = Path::start(camera_ray_jittered(ps, p, x, y, jitter), u, counts);
+    finish_path::<S>(ps, p, &flags, &mut path, rng, counts);
+    path.radiance
+}
+
+/// The rest of `path` (which holds its next vertex's values), vertex by
+/// vertex, drawing each next vertex's values from `rng`: the loop of
+/// [`trace_path_rng`], and of the CPU tiles' last paths (`cpu::packet`).
+#[inline(always)]
+pub(crate) fn finish_path<const S: u32>(
+    ps: &PreparedScene,
+    p: &KernelParams,
+    flags: &PathFlags,
+    path: &mut Path,
+    rng: &Rng,
+    counts: &mut RayCounts,
+) {
     loop {
         let hit = ps.bvh.intersect(&path.ray);
-        let Some(v) = at_hit::<S>(ps, p, &flags, &mut path, hit, counts) else {
-            break;
+        let Some(v) = at_hit::<S>(ps, p, flags, path, hit, counts) else {
+            return;
         };
         // `path.u` holds this vertex's values; the next vertex's are drawn
         // now, although only its ray needs them, so that their hash chains
         // (some 90 cycles of dependent multiplies) overlap this vertex's
         // shadow and bounce rays instead of stalling the next vertex.
         let u_next = rng.vertex(path.bounce + 1);
-        if !leave::<S>(ps, p, &flags, &mut path, &v, u_next, counts) {
-            break;
+        if !leave::<S>(ps, p, flags, path, &v, u_next, counts) {
+            return;
         }
     }
-    path.radiance
 }
 
 /// The per-render choices of the path loop, fixed before its first sample.

@@ -14,14 +14,16 @@
 //! pairs filled three lanes of a 128-bit vector; the samples of one pixel
 //! also share their pair seeds, which eight pixels hash lane by lane. The
 //! lanes step together: each vertex's values are drawn for all eight while
-//! any path goes on (a finished path's lane idles until the last ends; the
-//! lane loop walks only the lanes still going), and
+//! more than two paths go on (a finished path's lane idles; the lane loop
+//! walks only the lanes still going, and the last two paths finish one at a
+//! time, each drawing only its own values), and
 //! before the rays, which do not need them, so that their multiply chains
 //! overlap the tests. `BENCHMARKS.md` ("Since 7dde3f6", "Since 8f04b4f") has
 //! the gains and the variants that lost.
 
 use super::kernel::{
-    at_hit, camera_ray_jittered, leave, trace_path_rng, KernelParams, Path, PathFlags, RayCounts,
+    at_hit, camera_ray_jittered, finish_path, leave, trace_path_rng, KernelParams, Path, PathFlags,
+    RayCounts,
 };
 use super::render::TileResult;
 use crate::render::PreparedScene;
@@ -33,6 +35,12 @@ use glam::Vec3;
 
 /// Paths side by side.
 pub(super) const LANES: usize = LANES8;
+
+/// A group's last paths, this many or fewer, finish one at a time: 38 % of
+/// a Cornell render's eight-lane draws served one or two paths, and one
+/// path's draw costs about a third of eight (`BENCHMARKS.md`, "Since
+/// fbe3372": +2.2–2.7 % with 2 or 3, +0.5–1.6 % with 1, +0.1–0.9 % with 4).
+const TAIL: usize = 2;
 
 /// The fewest paths a lane group runs (a tile's last few pixels run one at a time).
 const MIN_LIVE: usize = 4;
@@ -138,6 +146,19 @@ fn run_lanes<const S: u32>(
     let mut n_going = live;
     let mut bounce = 0;
     while n_going > 0 {
+        if n_going <= TAIL {
+            // The last paths run on one at a time, each drawing only its
+            // own values: an eight-lane draw costs about three of one path's.
+            for &l in &going[..n_going] {
+                let l = usize::from(l);
+                let Some(path) = &mut paths[l] else {
+                    unreachable!("lane {l} is going")
+                };
+                finish_path::<S>(ps, params, flags, path, &keys.rng(l), &mut result.rays);
+                done[l] = path.radiance.to_array();
+            }
+            break;
+        }
         // Drawn before the rays (see the module's comment).
         let u_next = vertex_lanes(keys, bounce + 1);
         let mut kept = 0;

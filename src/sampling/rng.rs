@@ -416,6 +416,16 @@ impl<'a> LaneKeys<'a> {
         }
     }
 
+    /// Lane `l`'s own generator: the same values as the lane's in
+    /// [`vertex_lanes`], one path's worth at a time.
+    #[inline(always)]
+    pub fn rng(&self, l: usize) -> Rng<'a> {
+        Rng {
+            cache: self.shared.and_then(|r| r.cache),
+            ..Rng::new(self.pixels[l], self.samples[l], self.seed, self.sampler)
+        }
+    }
+
     /// The Sobol seeds of dimension pair `pair`, `h[word][lane]`.
     #[inline(always)]
     #[allow(clippy::needless_range_loop)] // lane loops, written for the vectoriser
