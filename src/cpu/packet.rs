@@ -18,8 +18,8 @@
 //! walks only the lanes still going, and the last two paths finish one at a
 //! time, each drawing only its own values), and
 //! before the rays, which do not need them, so that their multiply chains
-//! overlap the tests. `BENCHMARKS.md` ("Since 7dde3f6", "Since 8f04b4f") has
-//! the gains and the variants that lost.
+//! overlap the tests. `BENCHMARKS.md` ("Since 7dde3f6", "Since 8f04b4f",
+//! "Since fbe3372") has the gains and the variants that lost.
 
 use super::kernel::{
     at_hit, camera_ray_jittered, finish_path, leave, trace_path_rng, KernelParams, Path, PathFlags,
