@@ -458,7 +458,8 @@ fn sobol_sampler_is_unbiased_and_beats_independent_samples_at_equal_spp() {
 
 /// The CPU renderer runs a pixel's samples eight at a time, side by side,
 /// and the samples a pass leaves after those groups one sample of eight
-/// pixels at a time (`cpu::packet`); each lane must still compute exactly the one-path
+/// pixels at a time, each group's last two paths finishing alone
+/// (`cpu::packet`); each lane must still compute exactly the one-path
 /// kernel's sample. Its per-pixel sums must equal those of `trace_path` over
 /// the same pixels and samples: the per-sample values are the same f32 bits,
 /// so only the f64 sums' grouping over passes may differ (~1e-16 relative),

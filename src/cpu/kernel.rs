@@ -28,8 +28,8 @@
 //! emission seen there) and [`leave`] (NEE, the bounce, the roulette), so
 //! that the CPU tiles (`cpu::packet`) can run eight paths' vertices side by
 //! side with the sampler drawn between the halves; the loop itself,
-//! [`finish_path`], also finishes a tile's last paths one at a time. The
-//! GLSL loop keeps the same steps in one body.
+//! [`finish_path`], also finishes a lane group's last paths one at a
+//! time. The GLSL loop keeps the same steps in one body.
 
 use crate::bvh::Hit;
 use crate::geometry::{offset_ray_origin, shadow_ray_to, spawn_point, surface_point, Ray};
