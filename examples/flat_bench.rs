@@ -1,5 +1,6 @@
-//! Where testing every triangle ([`hemi::bvh::flat`]) stops paying against
-//! the 4-wide walk: single-thread ns per ray for both, over growing scenes.
+//! Where the boxed groups of eight triangles ([`hemi::bvh::flat`]) stop
+//! paying against the 4-wide walk: single-thread ns per ray for both, over
+//! growing scenes.
 //!
 //! ```text
 //! cargo run --release --example flat_bench -- [rays] [repeats]

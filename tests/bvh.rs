@@ -736,6 +736,8 @@ fn lane_rays(pts: &[Vec3], n: usize, seed: u32) -> Vec<Ray> {
         .collect()
 }
 
+/// `RaySplat::slab4` and `RayPrecomp::slab_lanes` (eight lanes, as the flat
+/// groups' boxes) give each box's `slab` answer, bit for bit.
 #[test]
 fn slab4_matches_scalar_slab_lane_by_lane() {
     let mut r = SeqRng::new(6, 1);
@@ -755,6 +757,18 @@ fn slab4_matches_scalar_slab_lane_by_lane() {
     for ray in lane_rays(&pts, 4000, 2) {
         let pre = RayPrecomp::new(&ray);
         let rs = hemi::geometry::RaySplat::new(&pre);
+        // Lane `l` (used or not) against the scalar test of its box `b`.
+        let check = |b: &Aabb, l: usize, used: bool, lane: Option<f32>| {
+            let scalar = pre
+                .slab(b.min.into(), b.max.into(), ray.t_max)
+                .filter(|&t| t < f32::INFINITY);
+            let want = if used { scalar } else { None };
+            assert_eq!(
+                lane.map(f32::to_bits),
+                want.map(f32::to_bits),
+                "{ray:?} box {b:?} lane {l}"
+            );
+        };
         for quad in boxes.chunks(4) {
             let mut lo = [[f32::INFINITY; 4]; 3];
             let mut hi = [[f32::INFINITY; 4]; 3];
@@ -772,16 +786,22 @@ fn slab4_matches_scalar_slab_lane_by_lane() {
             }
             let (enter, mask) = rs.slab4(&lo, &hi, ray.t_max);
             for (l, b) in quad.iter().enumerate() {
-                let scalar = pre
-                    .slab(b.min.into(), b.max.into(), ray.t_max)
-                    .filter(|&t| t < f32::INFINITY);
-                let lane = (mask >> l & 1 != 0).then(|| enter[l]);
-                let want = if l < used { scalar } else { None };
-                assert_eq!(
-                    lane.map(f32::to_bits),
-                    want.map(f32::to_bits),
-                    "{ray:?} box {b:?} lane {l}"
-                );
+                check(b, l, l < used, (mask >> l & 1 != 0).then(|| enter[l]));
+            }
+        }
+        for eight in boxes.chunks(8) {
+            let mut lo = [[f32::INFINITY; 8]; 3];
+            let mut hi = [[f32::INFINITY; 8]; 3];
+            let used = if ray.origin.y > 0.5 { 5 } else { 8 };
+            for (l, b) in eight.iter().enumerate().take(used) {
+                for a in 0..3 {
+                    lo[a][l] = b.min[a];
+                    hi[a][l] = b.max[a];
+                }
+            }
+            let (enter, hit) = pre.slab_lanes(&lo, &hi, ray.t_max);
+            for (l, b) in eight.iter().enumerate() {
+                check(b, l, l < used, hit[l].then(|| enter[l]));
             }
         }
     }

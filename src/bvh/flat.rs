@@ -1,16 +1,21 @@
-//! Tiny scenes: every triangle tested in groups of 16 lanes instead of a walk.
+//! Tiny scenes: a one-level tree of boxes over groups of eight triangles,
+//! instead of the walk.
 //!
 //! For a scene of a few dozen triangles (the built-in Cornell box has 32) the
 //! 4-wide walk spends more on its control flow than on arithmetic: per ray it
 //! opens about three nodes, sorts the lanes hit, pushes and pops, and
 //! mispredicts several branches, to test some ten triangles. [`Flat`] instead
-//! tests all of them, sixteen per group, in one branch-free loop per group
-//! that the compiler turns into 8- or 16-wide vector instructions, which is
-//! cheaper for scenes of at most [`FLAT_MAX`] triangles, or [`FLAT_ANY_MAX`]
-//! for any-hit queries (measured in BENCHMARKS.md) — where the build has
-//! 256-bit vectors ([`USE_FLAT`]; the repository's `.cargo/config.toml`
-//! builds for the host CPU). With the x86-64 baseline's 128-bit SSE the same
-//! loop is slower than the walk, so there [`super::Bvh`] never makes a `Flat`.
+//! holds the triangles in groups of eight that lie close together
+//! ([`Flat::new`]), and the groups' boxes side by side: a ray tests all the
+//! boxes in one vector test ([`RayPrecomp::slab_lanes`]), then the groups
+//! whose boxes it enters, each in one branch-free loop that the compiler
+//! turns into 8-wide vector instructions. This is cheaper than the walk for
+//! scenes of at most [`FLAT_MAX`] triangles, or [`FLAT_ANY_MAX`] for any-hit
+//! queries (measured in BENCHMARKS.md) — where the build has 256-bit vectors
+//! ([`USE_FLAT`]; the repository's `.cargo/config.toml` builds for the host
+//! CPU). With the x86-64 baseline's 128-bit SSE the test of every triangle
+//! that this replaced was slower than the walk, so there [`super::Bvh`]
+//! never makes a `Flat`.
 //!
 //! Each lane computes the edge functions, `det` and the scaled `t` of
 //! [`crate::geometry::intersect_triangle`] with the same operations in the
@@ -18,46 +23,55 @@
 //! (`test_group`: the same decisions wherever a hit can follow); a lane with
 //! an edge function of exactly zero is re-tested by that scalar test, with
 //! its f64 recomputation.
-//! So `t` and the barycentrics are those of the scalar test bit for bit;
-//! among triangles at exactly the same `t` the flat test keeps the lowest
-//! position in `tri_order`, where the walk keeps the first it visits.
+//! So `t` and the barycentrics are those of the scalar test bit for bit; the
+//! closest hit is the least `(t, position in tri_order)` of the triangles
+//! the scalar test hits, whatever order the groups are tested in, where the
+//! walk keeps, among triangles at exactly the same `t`, the first it visits.
 //!
 //! The group type is generic in its lane count: the wide tree's leaves
-//! ([`super::wide::Tri8`]) hold their triangles in groups of 8 and test them
-//! with the same loop ([`TriGroup::closest`], [`TriGroup::any`]).
+//! ([`super::wide::Tri8`]) hold their triangles in the same groups of 8 and
+//! test them with the same loop ([`TriGroup::closest`], [`TriGroup::any`]).
 //!
 //! The GPU has no twin of this: testing every triangle in
 //! `shaders/trace_bvh.glsl` gained nothing on lavapipe (BENCHMARKS.md).
 
-use crate::geometry::{intersect_triangle, RayPrecomp};
+use super::traverse::CULL_MARGIN;
+use crate::geometry::{intersect_triangle, Aabb, RayPrecomp};
 use glam::Vec3;
 
-/// Triangles per group.
-pub const LANES: usize = 16;
+/// Triangles per group: one 256-bit vector per coordinate row.
+pub const LANES: usize = 8;
 
-/// The most triangles a scene may have for [`super::Bvh`] to test them all
-/// instead of walking its tree. Measured single-thread (`examples/flat_bench.rs`,
-/// BENCHMARKS.md): up to 32 triangles the flat test costs 0.47–0.97× the
-/// walk's time on the scenes tried (the Cornell box's own rays, UV spheres,
-/// random soups), closest and any hit alike, except an 8-triangle sphere's
-/// closest hits (1.2×: its walk opens one node); a closed 50-triangle
-/// sphere, whose walk culls its far side, already costs 1.7× for closest
-/// hits (random soups keep gaining up to ~100).
-pub const FLAT_MAX: usize = 32;
+/// The cost of testing one more group's box, relative to testing a group's
+/// triangles, in [`Flat::new`]'s grouping: eight boxes take one vector test,
+/// about half the work of one group of triangles.
+const C_BOX: f32 = 1.0 / 16.0;
+
+/// The cost of each [`GroupBoxes`] a ray tests, relative to testing a
+/// group's triangles, in [`Flat::new`]'s grouping.
+const C_BOXES: f32 = 0.5;
+
+/// The most triangles a scene may have for [`super::Bvh::intersect`] to
+/// test its groups instead of walking the tree. Measured single-thread
+/// (`examples/flat_bench.rs`, BENCHMARKS.md "Since 638b339"): with the
+/// groups' boxes the flat test takes 0.5–0.8× the walk's time on every
+/// scene tried from 16 to 256 triangles (the Cornell box's and the
+/// multi-light box's own rays, UV spheres, random soups), except an
+/// 8-triangle sphere (0.9×). Past 64 triangles the groups need more than
+/// one vector of boxes, and [`Flat::new`]'s clustering, which compares every
+/// pair of groups at every merge, grows with the cube of the count.
+pub const FLAT_MAX: usize = 64;
 
 /// The most triangles a scene may have for [`super::Bvh::occluder`] to test
-/// them all (its closest hits walk the tree past [`FLAT_MAX`]). An any-hit
-/// query gains longer, as it stops at the first hit in any group while the
-/// walk must still reach one: measured (`examples/flat_bench.rs`, after the
-/// multiply-packed masks) 0.70× the walk's time on the 40-triangle
-/// multi-light box's shadow rays, 0.44–0.46× on random soups of 48 and 64,
-/// 0.91× on a closed 50-triangle sphere and 0.96× on a 72-triangle one
-/// (1.03× at 128).
+/// its groups instead of walking the tree; the same as [`FLAT_MAX`] since
+/// the groups have boxes (an any-hit query gained longer before, as it
+/// stops at the first hit in any group while the walk must still reach one).
 pub const FLAT_ANY_MAX: usize = 64;
 
-/// Whether this build makes [`Flat`]s: with 256-bit vectors a group is two
-/// instructions per operation; with the x86-64 baseline's 128-bit SSE, four,
-/// and the test loses to the walk.
+/// Whether this build makes [`Flat`]s: with 256-bit vectors a group is one
+/// instruction per operation; with the x86-64 baseline's 128-bit SSE, two,
+/// and there the test of every triangle that the boxed groups replaced lost
+/// to the walk (not measured again since).
 pub const USE_FLAT: bool = cfg!(target_feature = "avx2");
 
 /// Up to `N` triangles at consecutive positions of `tri_order`, in SoA
@@ -81,12 +95,28 @@ pub struct TriGroup<const N: usize> {
 }
 
 /// A group of [`Flat`].
-pub type Tri16 = TriGroup<LANES>;
+pub type FlatGroup = TriGroup<LANES>;
 
-/// Every triangle of a scene, in `tri_order` order, in groups of [`LANES`].
+/// Every triangle of a scene, in groups of at most [`LANES`] that lie close
+/// together, each with its bounding box ([`Flat::new`]).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Flat {
-    pub groups: Vec<Tri16>,
+    /// The groups; their `first` is 0 and `pos` says where each lane is.
+    pub groups: Vec<FlatGroup>,
+    /// The position in `tri_order` of each group's lanes, ascending.
+    pub pos: Vec<[u32; LANES]>,
+    /// The groups' boxes, [`LANES`] groups per entry: group `g` is lane
+    /// `g % LANES` of `boxes[g / LANES]`.
+    pub boxes: Vec<GroupBoxes>,
+}
+
+/// Up to [`LANES`] boxes in SoA order, `lo[axis][lane]`; an unused lane has
+/// `lo = hi = +∞`, which no ray enters.
+#[derive(Clone, Debug, PartialEq)]
+#[repr(C, align(64))]
+pub struct GroupBoxes {
+    pub lo: [[f32; LANES]; 3],
+    pub hi: [[f32; LANES]; 3],
 }
 
 /// A closest hit of [`Flat::closest`]: position in `tri_order`, `t`, `b1`, `b2`.
@@ -162,6 +192,28 @@ impl<const N: usize> TriGroup<N> {
         }
     }
 
+    /// [`TriGroup::fold_closest`] for a group whose lane `l` holds position
+    /// `pos[l]`: each lane is tested against `bound` (at least `best.t`), and
+    /// a hit replaces `best` if `t < t_max` and `(t, position)` is less.
+    #[inline(always)]
+    fn fold_at(
+        &self,
+        pre: &RayPrecomp,
+        best: &mut Closest,
+        pos: &[u32; N],
+        bound: f32,
+        t_max: f32,
+    ) {
+        let mut h = test_group(pre, self, bound);
+        h.rescue_zeros(pre, self, bound);
+        for lane in lanes_of(h.mask) {
+            let (t, b1, b2) = h.end(lane);
+            let p = pos[lane] as usize;
+            let less = (t < best.t) | ((t == best.t) & (p < best.pos));
+            best.keep_if((t > 0.0) & (t < t_max) & less, (p, t, b1, b2));
+        }
+    }
+
     /// The lowest position in this group of a triangle hit with `0 < t < t_max`.
     #[inline(always)]
     pub fn any(&self, pre: &RayPrecomp, t_max: f32) -> Option<usize> {
@@ -179,31 +231,138 @@ impl<const N: usize> TriGroup<N> {
 }
 
 impl Flat {
-    /// The groups of the triangles `corners(tri_order[pos])`, `pos` ascending.
+    /// The triangles `corners(tri_order[pos])`, grouped by [`cluster`].
     pub fn new(corners: impl Fn(usize) -> [Vec3; 3], tri_order: &[u32]) -> Flat {
-        let groups = tri_order
-            .chunks(LANES)
-            .enumerate()
-            .map(|(g, ids)| Tri16::new(&corners, LANES * g, ids))
+        let bounds: Vec<Aabb> = tri_order
+            .iter()
+            .map(|&id| {
+                let mut b = Aabb::EMPTY;
+                corners(id as usize).into_iter().for_each(|p| b.grow(p));
+                b
+            })
             .collect();
-        Flat { groups }
+        let clusters = cluster(&bounds);
+        let mut flat = Flat::default();
+        for (g, members) in clusters.iter().enumerate() {
+            let ids: Vec<u32> = members.iter().map(|&p| tri_order[p as usize]).collect();
+            flat.groups.push(FlatGroup::new(&corners, 0, &ids));
+            let mut pos = [u32::MAX; LANES];
+            pos[..members.len()].copy_from_slice(members);
+            flat.pos.push(pos);
+            let b = members
+                .iter()
+                .fold(Aabb::EMPTY, |b, &p| b.union(&bounds[p as usize]));
+            if g % LANES == 0 {
+                flat.boxes.push(GroupBoxes {
+                    lo: [[f32::INFINITY; LANES]; 3],
+                    hi: [[f32::INFINITY; LANES]; 3],
+                });
+            }
+            let boxes = flat.boxes.last_mut().expect("pushed above");
+            for a in 0..3 {
+                boxes.lo[a][g % LANES] = b.min[a];
+                boxes.hi[a][g % LANES] = b.max[a];
+            }
+        }
+        flat
     }
 
-    /// The hit with the least `t` in `0 < t < t_max` (the lowest position on ties).
+    /// The hit with the least `t` in `0 < t < t_max`, the lowest position on
+    /// ties: of the triangles the scalar test [`intersect_triangle`] hits
+    /// with this `t_max`, the least `(t, position)`, whatever order the
+    /// groups are tested in. A group is tested only where the ray enters its
+    /// box before the closest hit so far (`CULL_MARGIN`'s few ulps of slack,
+    /// as the walk does); so is each lane, against a bound with the same
+    /// slack, so that no tie is lost to the rounding of the scaled test.
     #[inline]
     pub fn closest(&self, pre: &RayPrecomp, t_max: f32) -> Option<FlatHit> {
         let mut best = Closest::none(t_max);
-        for group in &self.groups {
-            group.fold_closest(pre, &mut best);
+        for (b, boxes) in self.boxes.iter().enumerate() {
+            let (enter, hit) = pre.slab_lanes(&boxes.lo, &boxes.hi, t_max * CULL_MARGIN);
+            for lane in lanes_of(bit_mask(hit)) {
+                let cull = best.t * CULL_MARGIN;
+                if enter[lane] <= cull {
+                    let g = b * LANES + lane;
+                    let bound = cull.min(t_max);
+                    self.groups[g].fold_at(pre, &mut best, &self.pos[g], bound, t_max);
+                }
+            }
         }
         best.hit()
     }
 
-    /// The lowest position of a triangle hit with `0 < t < t_max`, if any.
+    /// The position of a triangle hit with `0 < t < t_max`, if any (not
+    /// necessarily the closest, nor the lowest position).
     #[inline]
     pub fn any(&self, pre: &RayPrecomp, t_max: f32) -> Option<usize> {
-        self.groups.iter().find_map(|g| g.any(pre, t_max))
+        for (b, boxes) in self.boxes.iter().enumerate() {
+            let (_, hit) = pre.slab_lanes(&boxes.lo, &boxes.hi, t_max * CULL_MARGIN);
+            for lane in lanes_of(bit_mask(hit)) {
+                let g = b * LANES + lane;
+                if let Some(l) = self.groups[g].any(pre, t_max) {
+                    return Some(self.pos[g][l] as usize);
+                }
+            }
+        }
+        None
     }
+}
+
+/// The triangles (bounds `bounds[pos]`) in groups of at most [`LANES`]
+/// positions (each ascending; the groups by their first position): a greedy
+/// bottom-up clustering that minimises the expected cost of a ray's tests.
+/// A ray through the scene enters a box with a probability about
+/// proportional to its surface area (the surface area heuristic), so a
+/// group costs its box's area over the scene's (its triangle test) plus
+/// [`C_BOX`] (its box test), and each vector of [`LANES`] boxes
+/// [`C_BOXES`]. Starting from one group per triangle, the pair whose merge
+/// lowers that sum most is merged while some merge lowers it (ties to the
+/// lowest pair).
+///
+/// The built-in Cornell box gets eight groups, one vector of boxes: four
+/// sides of the tall block; the short block's top and three sides; the
+/// tall block's top; each wall alone, but the ceiling with the light and
+/// the floor with the short block's last side. A wall's box is its
+/// rectangle, so a ray from inside enters only the wall it ends on and the
+/// blocks it passes: 1.1 groups per camera ray, 1.6 per bounce ray and 1.1
+/// per shadow ray, against four groups' worth of lanes before.
+fn cluster(bounds: &[Aabb]) -> Vec<Vec<u32>> {
+    let root = bounds.iter().fold(Aabb::EMPTY, |a, b| a.union(b));
+    let scale = match root.area() {
+        a if a > 0.0 && a.is_finite() => 1.0 / a,
+        _ => 1.0,
+    };
+    let mut groups: Vec<(Aabb, Vec<u32>)> = bounds
+        .iter()
+        .enumerate()
+        .map(|(p, b)| (*b, vec![p as u32]))
+        .collect();
+    let vectors = |g: usize| g.div_ceil(LANES) as f32 * C_BOXES;
+    loop {
+        let fewer = vectors(groups.len()) - vectors(groups.len() - 1);
+        let mut best: Option<(f32, usize, usize)> = None;
+        for i in 0..groups.len() {
+            for j in i + 1..groups.len() {
+                let ((bi, mi), (bj, mj)) = (&groups[i], &groups[j]);
+                if mi.len() + mj.len() > LANES {
+                    continue;
+                }
+                let gain = (bi.area() + bj.area() - bi.union(bj).area()) * scale + C_BOX + fewer;
+                if gain > 0.0 && best.is_none_or(|(g, _, _)| gain > g) {
+                    best = Some((gain, i, j));
+                }
+            }
+        }
+        let Some((_, i, j)) = best else { break };
+        let (bj, mj) = groups.remove(j);
+        let (bi, mi) = &mut groups[i];
+        *bi = bi.union(&bj);
+        mi.extend(mj);
+        mi.sort_unstable();
+    }
+    let mut clusters: Vec<Vec<u32>> = groups.into_iter().map(|(_, m)| m).collect();
+    clusters.sort_unstable_by_key(|m| m[0]);
+    clusters
 }
 
 /// The closest hit so far of [`TriGroup::fold_closest`]: `t` is the bound a
@@ -467,47 +626,74 @@ mod tests {
             .collect()
     }
 
-    /// The scalar test over the triangles in `order`: the least `t`, the
-    /// lowest position on ties; and the lowest position hit at all.
-    fn brute(tris: &[Tri], order: &[u32], ray: &Ray) -> (Option<FlatHit>, Option<usize>) {
+    /// The scalar test, with the ray's `t_max`, of every triangle in
+    /// `order`: the hit with the least `(t, position)`, and every position hit.
+    fn brute(tris: &[Tri], order: &[u32], ray: &Ray) -> (Option<FlatHit>, Vec<usize>) {
         let pre = RayPrecomp::new(ray);
-        let mut t_max = ray.t_max;
-        let mut best = None;
-        let mut first = None;
+        let mut best: Option<FlatHit> = None;
+        let mut hit = Vec::new();
         for (pos, &id) in order.iter().enumerate() {
             let [p0, p1, p2] = tris[id as usize];
-            if intersect_triangle(&pre, p0, p1, p2, ray.t_max).is_some() {
-                first = first.or(Some(pos));
-            }
-            if let Some(h) = intersect_triangle(&pre, p0, p1, p2, t_max) {
-                t_max = h.t;
-                best = Some((pos, h.t, h.b1, h.b2));
+            if let Some(h) = intersect_triangle(&pre, p0, p1, p2, ray.t_max) {
+                hit.push(pos);
+                if best.is_none_or(|b| h.t < b.1) {
+                    best = Some((pos, h.t, h.b1, h.b2));
+                }
             }
         }
-        (best, first)
+        (best, hit)
     }
 
     fn bits(h: Option<FlatHit>) -> Option<(usize, [u32; 3])> {
         h.map(|(pos, t, b1, b2)| (pos, [t, b1, b2].map(f32::to_bits)))
     }
 
-    /// Asserts that `flat`'s closest and any hit of `ray` are [`brute`]'s;
-    /// returns the ray's set-up and those two.
+    /// Asserts that `flat`'s closest hit of `ray` is [`brute`]'s, and that
+    /// its any hit is one that `brute` finds (none if it finds none);
+    /// returns the ray's set-up, the closest hit and the positions hit.
     fn flat_agrees(
         flat: &Flat,
         tris: &[Tri],
         order: &[u32],
         ray: &Ray,
-    ) -> (RayPrecomp, Option<FlatHit>, Option<usize>) {
+    ) -> (RayPrecomp, Option<FlatHit>, Vec<usize>) {
         let pre = RayPrecomp::new(ray);
-        let (closest, first) = brute(tris, order, ray);
+        let (closest, hit) = brute(tris, order, ray);
         assert_eq!(
             bits(flat.closest(&pre, ray.t_max)),
             bits(closest),
             "{ray:?}"
         );
-        assert_eq!(flat.any(&pre, ray.t_max), first, "{ray:?}");
-        (pre, closest, first)
+        match flat.any(&pre, ray.t_max) {
+            Some(pos) => assert!(hit.contains(&pos), "{pos} not hit: {ray:?}"),
+            None => assert!(hit.is_empty(), "{hit:?} hit: {ray:?}"),
+        }
+        (pre, closest, hit)
+    }
+
+    /// Every position in exactly one lane of `flat`, that lane holding its
+    /// triangle, inside its group's box; no group over [`LANES`].
+    fn check_groups(flat: &Flat, tris: &[Tri], order: &[u32]) {
+        let mut seen = vec![0; order.len()];
+        for (g, group) in flat.groups.iter().enumerate() {
+            let n = group.len as usize;
+            assert!((1..=LANES).contains(&n));
+            let boxes = &flat.boxes[g / LANES];
+            for lane in 0..n {
+                let pos = flat.pos[g][lane] as usize;
+                seen[pos] += 1;
+                let corners = tris[order[pos] as usize];
+                assert_eq!(group.corners(lane), corners);
+                for p in corners {
+                    for a in 0..3 {
+                        assert!(boxes.lo[a][g % LANES] <= p[a] && p[a] <= boxes.hi[a][g % LANES]);
+                    }
+                }
+            }
+            assert!(flat.pos[g][..n].is_sorted());
+        }
+        assert!(seen.iter().all(|&k| k == 1), "{seen:?}");
+        assert_eq!(flat.boxes.len(), flat.groups.len().div_ceil(LANES));
     }
 
     #[test]
@@ -521,7 +707,7 @@ mod tests {
             sorted.sort_unstable();
             assert!(sorted.iter().copied().eq(0..n as u32), "n = {n}");
             let flat = Flat::new(|i| tris[i], &order);
-            assert_eq!(flat.groups.len(), n.div_ceil(LANES));
+            check_groups(&flat, &tris, &order);
             // The wide tree's leaf groups: 8 lanes, one after the other.
             let eights: Vec<TriGroup<8>> = order
                 .chunks(8)
@@ -529,7 +715,7 @@ mod tests {
                 .map(|(g, ids)| TriGroup::new(|i| tris[i], 8 * g, ids))
                 .collect();
             for ray in rays(&tris, 3000, seed) {
-                let (pre, closest, first) = flat_agrees(&flat, &tris, &order, &ray);
+                let (pre, closest, hit) = flat_agrees(&flat, &tris, &order, &ray);
                 let mut t_max = ray.t_max;
                 let mut best = None;
                 for g in &eights {
@@ -539,7 +725,7 @@ mod tests {
                 }
                 assert_eq!(bits(best), bits(closest), "8 lanes: {ray:?}");
                 let any8 = eights.iter().find_map(|g| g.any(&pre, ray.t_max));
-                assert_eq!(any8, first, "8 lanes: {ray:?}");
+                assert_eq!(any8, hit.first().copied(), "8 lanes: {ray:?}");
                 hits += closest.is_some() as usize;
                 rescued += flat
                     .groups
@@ -623,6 +809,11 @@ mod tests {
         let (a, b) = (Vec3::ZERO, Vec3::X);
         let tris = [[a, b, Vec3::Y], [a, a, b], [a, b, b], [b, a, b], [a, a, a]];
         let flat = Flat::new(|i| tris[i], &[0, 1, 2, 3, 4]);
-        assert_eq!(flat.groups[0].lanes, 0b1);
+        for (g, group) in flat.groups.iter().enumerate() {
+            for lane in 0..group.len as usize {
+                let tested = group.lanes >> lane & 1 == 1;
+                assert_eq!(tested, flat.pos[g][lane] == 0, "group {g}, lane {lane}");
+            }
+        }
     }
 }

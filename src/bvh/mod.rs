@@ -18,9 +18,9 @@
 //! * [`wide`]: the 4-wide [`Node4`] tree the CPU traverses, collapsed from the
 //!   binary one.
 //! * [`traverse`]: closest-hit and any-hit CPU traversal.
-//! * [`flat`]: for scenes of at most [`flat::FLAT_MAX`] triangles, every
-//!   triangle tested 16 lanes at a time instead of the walk (any-hit queries
-//!   up to [`flat::FLAT_ANY_MAX`]).
+//! * [`flat`]: for scenes of at most [`flat::FLAT_MAX`] triangles, groups of
+//!   eight triangles behind one vector of boxes instead of the walk (any-hit
+//!   queries up to [`flat::FLAT_ANY_MAX`]).
 //!
 //! `nodes` and `tri_order` are plain arrays meant to be uploaded to the GPU
 //! unchanged (`bytemuck::cast_slice`). An empty scene gives empty arrays
@@ -78,7 +78,7 @@ pub struct Bvh {
     tris: std::sync::OnceLock<Vec<[Vec3; 3]>>,
     /// The CPU's 4-wide copy of `nodes` and the triangles ([`wide::collapse`]).
     pub wide: Wide,
-    /// Every triangle in groups of 16, which [`Bvh::occluder`] tests
+    /// The triangles in boxed groups of eight, which [`Bvh::occluder`] tests
     /// instead of walking `wide` when the scene is tiny (at most
     /// [`flat::FLAT_ANY_MAX`] triangles) and the build has 256-bit vectors
     /// ([`flat::USE_FLAT`]); [`Bvh::intersect`] too where `flat_closest`.

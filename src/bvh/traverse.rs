@@ -74,7 +74,7 @@ pub struct Hit {
 /// the truly closest triangle; 32 ulps of slack costs nothing measurable and
 /// keeps the result identical to testing every triangle. Triangles themselves
 /// are still tested against the exact `closest`.
-const CULL_MARGIN: f32 = 1.0 + 32.0 * f32::EPSILON;
+pub(super) const CULL_MARGIN: f32 = 1.0 + 32.0 * f32::EPSILON;
 
 /// A subtree still to visit: a wide node (`count == 0`) or a leaf's range.
 #[derive(Clone, Copy)]

@@ -191,6 +191,72 @@ impl RaySplat {
     }
 }
 
+impl RayPrecomp {
+    /// [`RaySplat::slab4`] for `N` boxes, `lo[axis][lane]`..`hi[axis][lane]`,
+    /// written lane by lane so that the compiler vectorises it at the build's
+    /// width: the same operations in the same order, with `min` and `max` as
+    /// the vector instructions take them (`a < b ? a : b`, the second operand
+    /// where either is NaN). Returns the entry distances and a flag per lane
+    /// hit: entry `≤` exit, and entry `< +∞`. An unused lane with the box
+    /// `lo = hi = +∞` is never hit (its entry is `+∞` or its exit `−∞`).
+    #[inline(always)]
+    pub fn slab_lanes<const N: usize>(
+        &self,
+        lo: &[[f32; N]; 3],
+        hi: &[[f32; N]; 3],
+        t_max: f32,
+    ) -> ([f32; N], [bool; N]) {
+        let (o, inv) = (self.origin.to_array(), self.inv_dir.to_array());
+        let mut enter = [0.0; N];
+        let mut hit = [false; N];
+        // Two copies of one loop, so that neither branches per lane.
+        if self.zero_dir {
+            for i in 0..N {
+                (enter[i], hit[i]) = slab_lane(&o, &inv, lo, hi, i, t_max, true);
+            }
+        } else {
+            for i in 0..N {
+                (enter[i], hit[i]) = slab_lane(&o, &inv, lo, hi, i, t_max, false);
+            }
+        }
+        (enter, hit)
+    }
+}
+
+/// Lane `i` of [`RayPrecomp::slab_lanes`]; `zero_dir`: whether the ray has
+/// a zero direction component (then a 0·∞ NaN leaves its axis
+/// unconstrained, as in [`RayPrecomp::slab`]).
+#[inline(always)]
+fn slab_lane<const N: usize>(
+    o: &[f32; 3],
+    inv: &[f32; 3],
+    lo: &[[f32; N]; 3],
+    hi: &[[f32; N]; 3],
+    i: usize,
+    t_max: f32,
+    zero_dir: bool,
+) -> (f32, bool) {
+    let min = |a: f32, b: f32| if a < b { a } else { b };
+    let max = |a: f32, b: f32| if a > b { a } else { b };
+    let mut enter = f32::NEG_INFINITY;
+    let mut exit = f32::INFINITY;
+    for a in 0..3 {
+        let t0 = (lo[a][i] - o[a]) * inv[a];
+        let t1 = (hi[a][i] - o[a]) * inv[a];
+        let (mut near, mut far) = (min(t0, t1), max(t0, t1));
+        if zero_dir {
+            let on_plane = t0.is_nan() | t1.is_nan();
+            near = if on_plane { f32::NEG_INFINITY } else { near };
+            far = if on_plane { f32::INFINITY } else { far };
+        }
+        enter = max(enter, near);
+        exit = min(exit, far);
+    }
+    let enter = max(enter, 0.0);
+    let exit = min(exit * (1.0 + 2.0 * GAMMA3), t_max);
+    (enter, (enter <= exit) & (enter < f32::INFINITY))
+}
+
 /// Watertight ray/triangle intersection; hits with `0 < t < t_max` count.
 #[inline(always)]
 pub fn intersect_triangle(
