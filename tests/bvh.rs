@@ -426,6 +426,56 @@ fn tiny_scenes_test_every_triangle_where_the_build_has_wide_vectors() {
     assert!(Bvh::build(&[]).flat.is_none());
 }
 
+/// The flat groups of the Cornell box hold its walls apart from its blocks,
+/// so that a ray from inside enters few groups: one vector of boxes, and on
+/// the box's own rays (`scene_rays`) at most two groups entered before the
+/// closest hit (shadow rays: before their end) per ray, where testing every
+/// triangle took four groups' worth of lanes; and always the group of the
+/// hit triangle.
+#[test]
+fn cornell_rays_enter_few_flat_groups() {
+    use hemi::bvh::flat::{LANES, USE_FLAT};
+    let ps = hemi::render::PreparedScene::new(hemi::scene::builtin::cornell_box());
+    if !USE_FLAT {
+        assert!(ps.bvh.flat.is_none());
+        return;
+    }
+    let flat = ps.bvh.flat.as_ref().expect("a tiny scene has flat groups");
+    assert_eq!(flat.boxes.len(), 1, "{} groups", flat.groups.len());
+    assert!(flat.groups.iter().all(|g| g.len as usize <= LANES));
+    let [camera, bounce, shadow] = hemi::bench::rays::scene_rays(&ps, 64, 64, 20_000);
+    for (name, rays, closest, most) in [
+        ("camera", &camera, true, 1.5),
+        ("bounce", &bounce, true, 2.0),
+        ("shadow", &shadow, false, 1.5),
+    ] {
+        let mut entered = 0;
+        for ray in rays {
+            let pre = RayPrecomp::new(ray);
+            let closest_hit = ps.bvh.intersect(ray).filter(|_| closest);
+            let end = closest_hit.map_or(ray.t_max, |h| h.t);
+            let b = &flat.boxes[0];
+            let (enter, hit) = pre.slab_lanes(&b.lo, &b.hi, ray.t_max);
+            let inside = |l: usize| hit[l] && enter[l] <= end * 1.0001;
+            entered += (0..LANES).filter(|&l| inside(l)).count();
+            // The group holding the hit triangle is among them.
+            if let Some(h) = closest_hit {
+                let pos = ps.bvh.tri_order.iter().position(|&t| t == h.tri).unwrap() as u32;
+                let g = flat.pos.iter().position(|p| p.contains(&pos)).unwrap();
+                assert!(
+                    inside(g),
+                    "{name} ray {ray:?} misses the box of its hit {h:?}"
+                );
+            }
+        }
+        let per_ray = entered as f64 / rays.len() as f64;
+        assert!(
+            (0.5..most).contains(&per_ray),
+            "{name} rays enter {per_ray:.3} groups each"
+        );
+    }
+}
+
 #[test]
 fn small_soups_match_brute_force() {
     // 32: every query flat; 33 to 64: any hits flat, closest hits walked.
