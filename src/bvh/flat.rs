@@ -9,7 +9,9 @@
 //! ([`Flat::new`]), and the groups' boxes side by side: a ray tests all the
 //! boxes in one vector test ([`RayPrecomp::slab_lanes`]), then the groups
 //! whose boxes it enters, each in one branch-free loop that the compiler
-//! turns into 8-wide vector instructions. This is cheaper than the walk for
+//! turns into 8-wide vector instructions (closest hits in a scene of at most
+//! [`EVERY_MAX`] triangles test all of them instead, 16 lanes at a time,
+//! which costs the Cornell box's rays less). This is cheaper than the walk for
 //! scenes of at most [`FLAT_MAX`] triangles, or [`FLAT_ANY_MAX`] for any-hit
 //! queries (measured in BENCHMARKS.md) — where the build has 256-bit vectors
 //! ([`USE_FLAT`]; the repository's `.cargo/config.toml` builds for the host
@@ -108,7 +110,22 @@ pub struct Flat {
     /// The groups' boxes, [`LANES`] groups per entry: group `g` is lane
     /// `g % LANES` of `boxes[g / LANES]`.
     pub boxes: Vec<GroupBoxes>,
+    /// For a scene of at most [`EVERY_MAX`] triangles, every triangle again,
+    /// in `tri_order` order, [`EVERY_LANES`] to a group, which closest hits
+    /// test instead of the boxed groups; empty for a larger scene.
+    pub every: Vec<TriGroup<EVERY_LANES>>,
 }
+
+/// Triangles per group of [`Flat::every`].
+pub const EVERY_LANES: usize = 16;
+
+/// The most triangles for which [`Flat::closest`] tests every triangle, in
+/// groups of [`EVERY_LANES`], instead of the boxed groups. In the Cornell
+/// box (32 triangles) a ray that leaves a wall enters 1.85 boxed groups
+/// before its hit, and its closest hit then costs 6–10 % more than testing
+/// all 32 triangles does (BENCHMARKS.md "Since 638b339"); its shadow rays,
+/// which stop at the first hit, still gain from the boxes (−29 %).
+pub const EVERY_MAX: usize = 32;
 
 /// Up to [`LANES`] boxes in SoA order, `lo[axis][lane]`; an unused lane has
 /// `lo = hi = +∞`, which no ray enters.
@@ -193,14 +210,14 @@ impl<const N: usize> TriGroup<N> {
     }
 
     /// [`TriGroup::fold_closest`] for a group whose lane `l` holds position
-    /// `pos[l]`: each lane is tested against `bound` (at least `best.t`), and
+    /// `pos(l)`: each lane is tested against `bound` (at least `best.t`), and
     /// a hit replaces `best` if `t < t_max` and `(t, position)` is less.
     #[inline(always)]
     fn fold_at(
         &self,
         pre: &RayPrecomp,
         best: &mut Closest,
-        pos: &[u32; N],
+        pos: impl Fn(usize) -> usize,
         bound: f32,
         t_max: f32,
     ) {
@@ -208,7 +225,7 @@ impl<const N: usize> TriGroup<N> {
         h.rescue_zeros(pre, self, bound);
         for lane in lanes_of(h.mask) {
             let (t, b1, b2) = h.end(lane);
-            let p = pos[lane] as usize;
+            let p = pos(lane);
             let less = (t < best.t) | ((t == best.t) & (p < best.pos));
             best.keep_if((t > 0.0) & (t < t_max) & less, (p, t, b1, b2));
         }
@@ -243,6 +260,13 @@ impl Flat {
             .collect();
         let clusters = cluster(&bounds);
         let mut flat = Flat::default();
+        if tri_order.len() <= EVERY_MAX {
+            flat.every = tri_order
+                .chunks(EVERY_LANES)
+                .enumerate()
+                .map(|(g, ids)| TriGroup::new(&corners, EVERY_LANES * g, ids))
+                .collect();
+        }
         for (g, members) in clusters.iter().enumerate() {
             let ids: Vec<u32> = members.iter().map(|&p| tri_order[p as usize]).collect();
             flat.groups.push(FlatGroup::new(&corners, 0, &ids));
@@ -270,13 +294,22 @@ impl Flat {
     /// The hit with the least `t` in `0 < t < t_max`, the lowest position on
     /// ties: of the triangles the scalar test [`intersect_triangle`] hits
     /// with this `t_max`, the least `(t, position)`, whatever order the
-    /// groups are tested in. A group is tested only where the ray enters its
-    /// box before the closest hit so far (`CULL_MARGIN`'s few ulps of slack,
-    /// as the walk does); so is each lane, against a bound with the same
-    /// slack, so that no tie is lost to the rounding of the scaled test.
+    /// groups are tested in. A scene of at most [`EVERY_MAX`] triangles
+    /// tests all of them ([`Flat::every`]); a larger one only the groups
+    /// whose boxes the ray enters before the closest hit so far
+    /// (`CULL_MARGIN`'s few ulps of slack, as the walk does). Each lane is
+    /// tested against a bound with the same slack, so that no tie is lost to
+    /// the rounding of the scaled test.
     #[inline]
     pub fn closest(&self, pre: &RayPrecomp, t_max: f32) -> Option<FlatHit> {
         let mut best = Closest::none(t_max);
+        if !self.every.is_empty() {
+            for g in &self.every {
+                let bound = (best.t * CULL_MARGIN).min(t_max);
+                g.fold_at(pre, &mut best, |l| g.first as usize + l, bound, t_max);
+            }
+            return best.hit();
+        }
         for (b, boxes) in self.boxes.iter().enumerate() {
             let (enter, hit) = pre.slab_lanes(&boxes.lo, &boxes.hi, t_max * CULL_MARGIN);
             for lane in lanes_of(bit_mask(hit)) {
@@ -284,7 +317,8 @@ impl Flat {
                 if enter[lane] <= cull {
                     let g = b * LANES + lane;
                     let bound = cull.min(t_max);
-                    self.groups[g].fold_at(pre, &mut best, &self.pos[g], bound, t_max);
+                    let pos = &self.pos[g];
+                    self.groups[g].fold_at(pre, &mut best, |l| pos[l] as usize, bound, t_max);
                 }
             }
         }
@@ -694,6 +728,16 @@ mod tests {
         }
         assert!(seen.iter().all(|&k| k == 1), "{seen:?}");
         assert_eq!(flat.boxes.len(), flat.groups.len().div_ceil(LANES));
+        // And, in a scene small enough, every position in `every`, in order.
+        let every: Vec<[Vec3; 3]> = flat
+            .every
+            .iter()
+            .flat_map(|g| (0..g.len as usize).map(|lane| g.corners(lane)))
+            .collect();
+        match order.len() <= EVERY_MAX {
+            true => assert!(every.iter().eq(order.iter().map(|&id| &tris[id as usize]))),
+            false => assert!(every.is_empty()),
+        }
     }
 
     #[test]
