@@ -788,6 +788,19 @@ fn lane_rays(pts: &[Vec3], n: usize, seed: u32) -> Vec<Ray> {
         .collect()
 }
 
+/// `boxes` in SoA order, `lo[axis][lane]`, the lanes past them `+∞` (unused).
+fn soa<const N: usize>(boxes: &[Aabb]) -> ([[f32; N]; 3], [[f32; N]; 3]) {
+    let mut lo = [[f32::INFINITY; N]; 3];
+    let mut hi = [[f32::INFINITY; N]; 3];
+    for (l, b) in boxes.iter().enumerate() {
+        for a in 0..3 {
+            lo[a][l] = b.min[a];
+            hi[a][l] = b.max[a];
+        }
+    }
+    (lo, hi)
+}
+
 /// `RaySplat::slab4` and `RayPrecomp::slab_lanes` (eight lanes, as the flat
 /// groups' boxes) give each box's `slab` answer, bit for bit.
 #[test]
@@ -822,35 +835,21 @@ fn slab4_matches_scalar_slab_lane_by_lane() {
             );
         };
         for quad in boxes.chunks(4) {
-            let mut lo = [[f32::INFINITY; 4]; 3];
-            let mut hi = [[f32::INFINITY; 4]; 3];
             // The last lane of every other quad unused, as in a wide node.
-            let used = if lo[0].len() == quad.len() && ray.origin.x > 0.5 {
+            let used = if quad.len() == 4 && ray.origin.x > 0.5 {
                 3
             } else {
                 4
             };
-            for (l, b) in quad.iter().enumerate().take(used) {
-                for a in 0..3 {
-                    lo[a][l] = b.min[a];
-                    hi[a][l] = b.max[a];
-                }
-            }
+            let (lo, hi) = soa::<4>(&quad[..used]);
             let (enter, mask) = rs.slab4(&lo, &hi, ray.t_max);
             for (l, b) in quad.iter().enumerate() {
                 check(b, l, l < used, (mask >> l & 1 != 0).then(|| enter[l]));
             }
         }
         for eight in boxes.chunks(8) {
-            let mut lo = [[f32::INFINITY; 8]; 3];
-            let mut hi = [[f32::INFINITY; 8]; 3];
             let used = if ray.origin.y > 0.5 { 5 } else { 8 };
-            for (l, b) in eight.iter().enumerate().take(used) {
-                for a in 0..3 {
-                    lo[a][l] = b.min[a];
-                    hi[a][l] = b.max[a];
-                }
-            }
+            let (lo, hi) = soa::<8>(&eight[..used]);
             let (enter, hit) = pre.slab_lanes(&lo, &hi, ray.t_max);
             for (l, b) in eight.iter().enumerate() {
                 check(b, l, l < used, hit[l].then(|| enter[l]));
