@@ -248,7 +248,7 @@ impl<const N: usize> TriGroup<N> {
 }
 
 impl Flat {
-    /// The triangles `corners(tri_order[pos])`, grouped by [`cluster`].
+    /// The triangles `corners(tri_order[pos])`, grouped by `cluster` (below).
     pub fn new(corners: impl Fn(usize) -> [Vec3; 3], tri_order: &[u32]) -> Flat {
         let bounds: Vec<Aabb> = tri_order
             .iter()
