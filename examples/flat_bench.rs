@@ -78,7 +78,7 @@ fn main() {
     let n_rays: usize = arg(1, 400_000);
     let repeats: usize = arg(2, 5);
     println!(
-        "USE_FLAT {USE_FLAT} (the renderer tests every triangle of scenes up to {FLAT_MAX} triangles, {FLAT_ANY_MAX} for any hits)"
+        "USE_FLAT {USE_FLAT} (the renderer tests the boxed groups of scenes up to {FLAT_MAX} triangles, {FLAT_ANY_MAX} for any hits)"
     );
     let boxes = [
         ("cornell", hemi::scene::builtin::cornell_box()),

@@ -427,9 +427,8 @@ fn tiny_scenes_test_every_triangle_where_the_build_has_wide_vectors() {
 }
 
 /// The flat groups of the Cornell box hold its walls apart from its blocks,
-/// so that a ray from inside enters few groups (its shadow rays test only
-/// those; its closest hits test every triangle, `EVERY_MAX`, but a scene of
-/// 33 to 64 triangles tests its closest hits so): one vector of boxes, and on
+/// so that a ray from inside enters few groups (its closest hits and shadow
+/// rays test only those): one vector of boxes, and on
 /// the box's own rays (`scene_rays`) at most two groups entered before the
 /// closest hit (shadow rays: before their end) per ray, where testing every
 /// triangle took four groups' worth of lanes; and always the group of the

@@ -9,9 +9,7 @@
 //! ([`Flat::new`]), and the groups' boxes side by side: a ray tests all the
 //! boxes in one vector test ([`RayPrecomp::slab_lanes`]), then the groups
 //! whose boxes it enters, each in one branch-free loop that the compiler
-//! turns into 8-wide vector instructions (closest hits in a scene of at most
-//! [`EVERY_MAX`] triangles test all of them instead, 16 lanes at a time,
-//! which costs the Cornell box's rays less). This is cheaper than the walk for
+//! turns into 8-wide vector instructions. This is cheaper than the walk for
 //! scenes of at most [`FLAT_MAX`] triangles, or [`FLAT_ANY_MAX`] for any-hit
 //! queries (measured in BENCHMARKS.md) — where the build has 256-bit vectors
 //! ([`USE_FLAT`]; the repository's `.cargo/config.toml` builds for the host
@@ -110,22 +108,7 @@ pub struct Flat {
     /// The groups' boxes, [`LANES`] groups per entry: group `g` is lane
     /// `g % LANES` of `boxes[g / LANES]`.
     pub boxes: Vec<GroupBoxes>,
-    /// For a scene of at most [`EVERY_MAX`] triangles, every triangle again,
-    /// in `tri_order` order, [`EVERY_LANES`] to a group, which closest hits
-    /// test instead of the boxed groups; empty for a larger scene.
-    pub every: Vec<TriGroup<EVERY_LANES>>,
 }
-
-/// Triangles per group of [`Flat::every`].
-pub const EVERY_LANES: usize = 16;
-
-/// The most triangles for which [`Flat::closest`] tests every triangle, in
-/// groups of [`EVERY_LANES`], instead of the boxed groups. In the Cornell
-/// box (32 triangles) a ray that leaves a wall enters 1.85 boxed groups
-/// before its hit, and its closest hit then costs 6–10 % more than testing
-/// all 32 triangles does (BENCHMARKS.md "Since 638b339"); its shadow rays,
-/// which stop at the first hit, still gain from the boxes (−29 %).
-pub const EVERY_MAX: usize = 32;
 
 /// Up to [`LANES`] boxes in SoA order, `lo[axis][lane]`; an unused lane has
 /// `lo = hi = +∞`, which no ray enters.
@@ -260,13 +243,6 @@ impl Flat {
             .collect();
         let clusters = cluster(&bounds);
         let mut flat = Flat::default();
-        if tri_order.len() <= EVERY_MAX {
-            flat.every = tri_order
-                .chunks(EVERY_LANES)
-                .enumerate()
-                .map(|(g, ids)| TriGroup::new(&corners, EVERY_LANES * g, ids))
-                .collect();
-        }
         for (g, members) in clusters.iter().enumerate() {
             let ids: Vec<u32> = members.iter().map(|&p| tri_order[p as usize]).collect();
             flat.groups.push(FlatGroup::new(&corners, 0, &ids));
@@ -294,22 +270,14 @@ impl Flat {
     /// The hit with the least `t` in `0 < t < t_max`, the lowest position on
     /// ties: of the triangles the scalar test [`intersect_triangle`] hits
     /// with this `t_max`, the least `(t, position)`, whatever order the
-    /// groups are tested in. A scene of at most [`EVERY_MAX`] triangles
-    /// tests all of them ([`Flat::every`]); a larger one only the groups
-    /// whose boxes the ray enters before the closest hit so far
-    /// (`CULL_MARGIN`'s few ulps of slack, as the walk does). Each lane is
+    /// groups are tested in: only the groups whose boxes the ray enters
+    /// before the closest hit so far are tested (`CULL_MARGIN`'s few ulps of
+    /// slack, as the walk does), in lane order. Each lane is
     /// tested against a bound with the same slack, so that no tie is lost to
     /// the rounding of the scaled test.
     #[inline]
     pub fn closest(&self, pre: &RayPrecomp, t_max: f32) -> Option<FlatHit> {
         let mut best = Closest::none(t_max);
-        if !self.every.is_empty() {
-            for g in &self.every {
-                let bound = (best.t * CULL_MARGIN).min(t_max);
-                g.fold_at(pre, &mut best, |l| g.first as usize + l, bound, t_max);
-            }
-            return best.hit();
-        }
         for (b, boxes) in self.boxes.iter().enumerate() {
             let (enter, hit) = pre.slab_lanes(&boxes.lo, &boxes.hi, t_max * CULL_MARGIN);
             for lane in lanes_of(bit_mask(hit)) {
@@ -728,16 +696,6 @@ mod tests {
         }
         assert!(seen.iter().all(|&k| k == 1), "{seen:?}");
         assert_eq!(flat.boxes.len(), flat.groups.len().div_ceil(LANES));
-        // And, in a scene small enough, every position in `every`, in order.
-        let every: Vec<[Vec3; 3]> = flat
-            .every
-            .iter()
-            .flat_map(|g| (0..g.len as usize).map(|lane| g.corners(lane)))
-            .collect();
-        match order.len() <= EVERY_MAX {
-            true => assert!(every.iter().eq(order.iter().map(|&id| &tris[id as usize]))),
-            false => assert!(every.is_empty()),
-        }
     }
 
     #[test]

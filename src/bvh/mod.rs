@@ -20,8 +20,7 @@
 //! * [`traverse`]: closest-hit and any-hit CPU traversal.
 //! * [`flat`]: for scenes of at most [`flat::FLAT_MAX`] triangles, groups of
 //!   eight triangles behind one vector of boxes instead of the walk (any-hit
-//!   queries up to [`flat::FLAT_ANY_MAX`]; closest hits of at most
-//!   [`flat::EVERY_MAX`] test every triangle).
+//!   queries up to [`flat::FLAT_ANY_MAX`]).
 //!
 //! `nodes` and `tri_order` are plain arrays meant to be uploaded to the GPU
 //! unchanged (`bytemuck::cast_slice`). An empty scene gives empty arrays

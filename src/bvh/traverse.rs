@@ -3,8 +3,9 @@
 //! over the binary tree ([`Bvh::intersect_binary`], [`Bvh::occluder_binary`]),
 //! the simple twin the wide walk is tested against and the one
 //! `shaders/trace_bvh.glsl` mirrors. For a tiny scene `intersect` and
-//! `occluder` test every triangle instead ([`super::flat`], where the build
-//! has 256-bit vectors); `intersect_wide` and `occluder_wide` always walk.
+//! `occluder` test its boxed groups of eight triangles instead
+//! ([`super::flat`], where the build has 256-bit vectors); `intersect_wide`
+//! and `occluder_wide` always walk.
 //!
 //! Both walks keep a fixed-size stack (no allocation per ray). At an interior
 //! node every child box is slab-tested; the nearest child hit (by entry
@@ -189,7 +190,7 @@ impl AnyHit {
 }
 
 impl Bvh {
-    /// Closest hit with `0 < t < ray.t_max`, or `None`: every triangle
+    /// Closest hit with `0 < t < ray.t_max`, or `None`: the boxed groups
     /// tested if the BVH has a [`Flat`] copy for closest hits
     /// ([`Bvh::flat_closest`]), else the wide walk.
     #[inline]
