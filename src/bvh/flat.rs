@@ -274,7 +274,10 @@ impl Flat {
     /// before the closest hit so far are tested (`CULL_MARGIN`'s few ulps of
     /// slack, as the walk does), in lane order. Each lane is
     /// tested against a bound with the same slack, so that no tie is lost to
-    /// the rounding of the scaled test.
+    /// the rounding of the scaled test. (Testing every triangle of a scene
+    /// of at most 32, 16 lanes at a time, rendered the Cornell box 1.5–2.5 %
+    /// faster on one machine and 1.6–1.8 % slower on another, BENCHMARKS.md
+    /// "Since f81dc60"; one way for every tiny scene is simpler.)
     #[inline]
     pub fn closest(&self, pre: &RayPrecomp, t_max: f32) -> Option<FlatHit> {
         let mut best = Closest::none(t_max);
