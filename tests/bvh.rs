@@ -408,7 +408,7 @@ fn single_triangle() {
 }
 
 #[test]
-fn tiny_scenes_test_every_triangle_where_the_build_has_wide_vectors() {
+fn tiny_scenes_test_flat_groups_where_the_build_has_wide_vectors() {
     use hemi::bvh::flat::{FLAT_ANY_MAX, FLAT_MAX, USE_FLAT};
     for n in [
         1,
