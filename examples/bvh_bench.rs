@@ -9,7 +9,7 @@
 //! `hemi::bench::rays`). Rays start at random points inside the cube with
 //! uniformly random directions; occlusion rays go between two random points
 //! (finite `t_max`), like shadow rays. Throughput is over all rayon threads,
-//! except the single-thread lines, which compare the CPU's 4-wide walk with
+//! except the single-thread lines, which compare the CPU's 8-wide walk with
 //! the binary one.
 //! `hemi bench` runs the same build benchmark and scene-derived ray sets.
 

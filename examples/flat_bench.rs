@@ -1,5 +1,5 @@
 //! Where the boxed groups of eight triangles ([`hemi::bvh::flat`]) stop
-//! paying against the 4-wide walk: single-thread ns per ray for both, over
+//! paying against the 8-wide walk: single-thread ns per ray for both, over
 //! growing scenes.
 //!
 //! ```text

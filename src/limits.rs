@@ -41,8 +41,8 @@ pub const DECODE_BYTES_PER_VERTEX: u64 = 144;
 /// Bytes per triangle of preparing and rendering, after loading: the corner
 /// copy (36), the BVH builder's primitive bounds (32), up to 2N nodes of
 /// 32 bytes, built in per-subtree vectors and then flattened (2 × 64), the
-/// leaf-ordered corners (36), the triangle order (4), the CPU's 4-wide copy
-/// (wide nodes and 320-byte groups of up to eight triangles: 64–67 on the
+/// leaf-ordered corners (36), the triangle order (4), the CPU's 8-wide copy
+/// (wide nodes and 320-byte groups of up to eight triangles: 66–70 on the
 /// sample models, ≤ 80 taken here) and normals (12): 328, rounded up to 336.
 pub const PREPARE_BYTES_PER_TRIANGLE: u64 = 336;
 

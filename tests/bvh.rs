@@ -226,6 +226,7 @@ fn check_against_brute(tris: &[Tri], n_rays: usize, seed: u32) -> usize {
 /// lane, group lanes holding `tris` in leaf order, every lane's box
 /// containing its subtree's triangles, unused lanes empty (`+∞` boxes).
 fn check_wide(bvh: &Bvh) {
+    use hemi::bvh::wide::WIDTH;
     let w = &bvh.wide;
     let n = bvh.tris().len();
     if n == 0 {
@@ -238,7 +239,7 @@ fn check_wide(bvh: &Bvh) {
     reached[0] = true;
     while let Some(i) = stack.pop() {
         let node = &w.nodes[i];
-        for lane in 0..4 {
+        for lane in 0..WIDTH {
             let b = Aabb {
                 min: Vec3::new(node.lo[0][lane], node.lo[1][lane], node.lo[2][lane]),
                 max: Vec3::new(node.hi[0][lane], node.hi[1][lane], node.hi[2][lane]),
@@ -260,7 +261,7 @@ fn check_wide(bvh: &Bvh) {
                 reached[child] = true;
                 let c = &w.nodes[child];
                 for a in 0..3 {
-                    for l in (0..4).filter(|&l| c.lo[0][l] != f32::INFINITY) {
+                    for l in (0..WIDTH).filter(|&l| c.lo[0][l] != f32::INFINITY) {
                         assert!(b.min[a] <= c.lo[a][l] && c.hi[a][l] <= b.max[a]);
                     }
                 }
@@ -760,7 +761,7 @@ fn indexed_build_is_the_build_of_the_copied_corners() {
     }
 }
 
-/// Rays for the 4-wide tests: random, axis-aligned (zero components) and
+/// Rays for the lane tests: random, axis-aligned (zero components) and
 /// towards the corners of `pts` (through edges and vertices exactly), from
 /// origins some of which lie exactly on a coordinate of `pts`.
 fn lane_rays(pts: &[Vec3], n: usize, seed: u32) -> Vec<Ray> {
@@ -800,10 +801,10 @@ fn soa<const N: usize>(boxes: &[Aabb]) -> ([[f32; N]; 3], [[f32; N]; 3]) {
     (lo, hi)
 }
 
-/// `RaySplat::slab4` and `RayPrecomp::slab_lanes` (eight lanes, as the flat
-/// groups' boxes) give each box's `slab` answer, bit for bit.
+/// `RayPrecomp::slab_lanes` (eight lanes, as the wide nodes' and the flat
+/// groups' boxes) gives each box's `slab` answer, bit for bit.
 #[test]
-fn slab4_matches_scalar_slab_lane_by_lane() {
+fn slab_lanes_match_scalar_slab_lane_by_lane() {
     let mut r = SeqRng::new(6, 1);
     let mut boxes: Vec<Aabb> = (0..64)
         .map(|_| {
@@ -820,7 +821,6 @@ fn slab4_matches_scalar_slab_lane_by_lane() {
     let pts: Vec<Vec3> = boxes.iter().flat_map(|b| [b.min, b.max]).collect();
     for ray in lane_rays(&pts, 4000, 2) {
         let pre = RayPrecomp::new(&ray);
-        let rs = hemi::geometry::RaySplat::new(&pre);
         // Lane `l` (used or not) against the scalar test of its box `b`.
         let check = |b: &Aabb, l: usize, used: bool, lane: Option<f32>| {
             let scalar = pre
@@ -833,20 +833,8 @@ fn slab4_matches_scalar_slab_lane_by_lane() {
                 "{ray:?} box {b:?} lane {l}"
             );
         };
-        for quad in boxes.chunks(4) {
-            // The last lane of every other quad unused, as in a wide node.
-            let used = if quad.len() == 4 && ray.origin.x > 0.5 {
-                3
-            } else {
-                4
-            };
-            let (lo, hi) = soa::<4>(&quad[..used]);
-            let (enter, mask) = rs.slab4(&lo, &hi, ray.t_max);
-            for (l, b) in quad.iter().enumerate() {
-                check(b, l, l < used, (mask >> l & 1 != 0).then(|| enter[l]));
-            }
-        }
         for eight in boxes.chunks(8) {
+            // Some lanes unused, as in a wide node or the last flat group.
             let used = if ray.origin.y > 0.5 { 5 } else { 8 };
             let (lo, hi) = soa::<8>(&eight[..used]);
             let (enter, hit) = pre.slab_lanes(&lo, &hi, ray.t_max);

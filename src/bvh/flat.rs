@@ -2,7 +2,7 @@
 //! instead of the walk.
 //!
 //! For a scene of a few dozen triangles (the built-in Cornell box has 32) the
-//! 4-wide walk spends more on its control flow than on arithmetic: per ray it
+//! wide walk spends more on its control flow than on arithmetic: per ray it
 //! opens about three nodes, sorts the lanes hit, pushes and pops, and
 //! mispredicts several branches, to test some ten triangles. [`Flat`] instead
 //! holds the triangles in groups of eight that lie close together
@@ -473,7 +473,7 @@ fn lanes_of(mut mask: u32) -> impl Iterator<Item = usize> {
 /// brings 512-bit instructions into the loop, and on this machine they slow
 /// every vector instruction around them: −10 to −20 %, measured.)
 #[inline(always)]
-fn bit_mask<const N: usize>(flags: [bool; N]) -> u32 {
+pub(super) fn bit_mask<const N: usize>(flags: [bool; N]) -> u32 {
     const GATHER: u64 = 0x0102_0408_1020_4080;
     const { assert!(N == 8 || N == 16) };
     let mut bytes = [0u8; 16];

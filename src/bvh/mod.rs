@@ -15,8 +15,8 @@
 //!
 //! * [`node`]: the 32-byte [`Node`] (GPU-compatible layout).
 //! * [`build`]: binned-SAH, parallel, deterministic construction.
-//! * [`wide`]: the 4-wide [`Node4`] tree the CPU traverses, collapsed from the
-//!   binary one.
+//! * [`wide`]: the 8-wide [`WideNode`] tree the CPU traverses, collapsed from
+//!   the binary one.
 //! * [`traverse`]: closest-hit and any-hit CPU traversal.
 //! * [`flat`]: for scenes of at most [`flat::FLAT_MAX`] triangles, groups of
 //!   eight triangles behind one vector of boxes instead of the walk (any-hit
@@ -36,7 +36,7 @@ pub mod wide;
 pub use build::{BuildParams, C_ISECT, C_TRAV, MAX_LEAF_SIZE};
 pub use node::Node;
 pub use traverse::Hit;
-pub use wide::{Node4, Tri8, Wide};
+pub use wide::{Tri8, Wide, WideNode};
 
 use glam::Vec3;
 use rayon::prelude::*;
@@ -76,7 +76,7 @@ pub struct Bvh {
     /// twin, and the GPU upload) reads it; the CPU's wide walk has the same
     /// corners in its groups, so a render on the CPU never makes it.
     tris: std::sync::OnceLock<Vec<[Vec3; 3]>>,
-    /// The CPU's 4-wide copy of `nodes` and the triangles ([`wide::collapse`]).
+    /// The CPU's 8-wide copy of `nodes` and the triangles ([`wide::collapse`]).
     pub wide: Wide,
     /// The triangles in boxed groups of eight, which [`Bvh::occluder`] tests
     /// instead of walking `wide` when the scene is tiny (at most

@@ -1,5 +1,5 @@
 //! CPU traversal: closest hit ([`Bvh::intersect`]) and any hit ([`Bvh::occluded`],
-//! [`Bvh::occluder`]) over the 4-wide tree ([`super::wide`]), and the same
+//! [`Bvh::occluder`]) over the 8-wide tree ([`super::wide`]), and the same
 //! over the binary tree ([`Bvh::intersect_binary`], [`Bvh::occluder_binary`]),
 //! the simple twin the wide walk is tested against and the one
 //! `shaders/trace_bvh.glsl` mirrors. For a tiny scene `intersect` and
@@ -29,7 +29,7 @@ use super::flat::Flat;
 use super::node::Node;
 use super::wide::{Tri8, GROUP, WIDTH};
 use super::Bvh;
-use crate::geometry::{intersect_triangle, Ray, RayPrecomp, RaySplat};
+use crate::geometry::{intersect_triangle, Ray, RayPrecomp};
 use std::ops::ControlFlow;
 
 /// Binary traversal stack entries. Each level pushes at most one node and
@@ -39,7 +39,7 @@ const _: () = assert!(DEPTH_LIMIT as usize <= STACK_SIZE);
 
 /// Wide traversal stack entries: at most `WIDTH − 1` per level, and the wide
 /// tree is no deeper than the binary one.
-const STACK4_SIZE: usize = (WIDTH - 1) * DEPTH_LIMIT as usize;
+const WIDE_STACK_SIZE: usize = (WIDTH - 1) * DEPTH_LIMIT as usize;
 
 const NO_ITEM: Item = Item {
     child: 0,
@@ -50,8 +50,8 @@ const NO_ITEM: Item = Item {
 thread_local! {
     /// The wide walk's stack, one per thread: as a local array it would be
     /// zeroed on every call (2 KiB, 6 % of the Cornell box's render time).
-    static STACK4: std::cell::RefCell<[Item; STACK4_SIZE]> =
-        const { std::cell::RefCell::new([NO_ITEM; STACK4_SIZE]) };
+    static WIDE_STACK: std::cell::RefCell<[Item; WIDE_STACK_SIZE]> =
+        const { std::cell::RefCell::new([NO_ITEM; WIDE_STACK_SIZE]) };
 }
 
 /// A closest hit.
@@ -118,9 +118,9 @@ impl Closest {
 
     /// Tests the wide leaf of `count` triangles in the groups from `wide.tris[group]`.
     #[inline(always)]
-    fn leaf4(&mut self, bvh: &Bvh, rs: &RaySplat, group: usize, count: usize) -> LeafFlow {
+    fn leaf_wide(&mut self, bvh: &Bvh, pre: &RayPrecomp, group: usize, count: usize) -> LeafFlow {
         for g in groups(bvh, group, count) {
-            if let Some((pos, t, b1, b2)) = g.closest(&rs.pre, self.t) {
+            if let Some((pos, t, b1, b2)) = g.closest(pre, self.t) {
                 self.t = t;
                 self.best = Some((pos, b1, b2));
             }
@@ -177,10 +177,10 @@ impl AnyHit {
     /// Tests the wide leaf of `count` triangles in the groups from
     /// `wide.tris[group]` (the lowest lane of the first group hit).
     #[inline(always)]
-    fn leaf4(&mut self, bvh: &Bvh, rs: &RaySplat, group: usize, count: usize) -> LeafFlow {
+    fn leaf_wide(&mut self, bvh: &Bvh, pre: &RayPrecomp, group: usize, count: usize) -> LeafFlow {
         self.found = groups(bvh, group, count)
             .iter()
-            .find_map(|g| g.any(&rs.pre, self.t_max));
+            .find_map(|g| g.any(pre, self.t_max));
         self.flow()
     }
 
@@ -204,9 +204,9 @@ impl Bvh {
     /// [`Bvh::intersect`] by the wide walk, whatever the scene's size.
     #[inline]
     pub fn intersect_wide(&self, ray: &Ray) -> Option<Hit> {
-        let rs = RaySplat::new(&RayPrecomp::new(ray));
+        let pre = RayPrecomp::new(ray);
         let mut c = Closest::new(ray.t_max);
-        self.walk4(&rs, ray.t_max, |g, n| c.leaf4(self, &rs, g, n));
+        self.walk_wide(&pre, ray.t_max, |g, n| c.leaf_wide(self, &pre, g, n));
         c.hit(self)
     }
 
@@ -230,9 +230,9 @@ impl Bvh {
     /// [`Bvh::occluder`] by the wide walk, whatever the scene's size.
     #[inline]
     pub fn occluder_wide(&self, ray: &Ray) -> Option<u32> {
-        let rs = RaySplat::new(&RayPrecomp::new(ray));
+        let pre = RayPrecomp::new(ray);
         let mut a = AnyHit::new(ray.t_max);
-        self.walk4(&rs, ray.t_max, |g, n| a.leaf4(self, &rs, g, n));
+        self.walk_wide(&pre, ray.t_max, |g, n| a.leaf_wide(self, &pre, g, n));
         a.hit(self)
     }
 
@@ -274,13 +274,18 @@ impl Bvh {
     /// Walks the wide tree nearest child first, calling `leaf(group, count)`
     /// for every leaf the ray enters before the `t_max` it last returned.
     #[inline(always)]
-    fn walk4(&self, rs: &RaySplat, t_max: f32, mut leaf: impl FnMut(usize, usize) -> LeafFlow) {
+    fn walk_wide(
+        &self,
+        pre: &RayPrecomp,
+        t_max: f32,
+        mut leaf: impl FnMut(usize, usize) -> LeafFlow,
+    ) {
         let nodes = self.wide.nodes.as_slice();
         if nodes.is_empty() {
             return;
         }
         let mut cull = t_max * CULL_MARGIN;
-        STACK4.with_borrow_mut(|stack| {
+        WIDE_STACK.with_borrow_mut(|stack| {
             let mut sp = 0usize;
             let mut item = Item {
                 child: 0,
@@ -290,9 +295,9 @@ impl Bvh {
             'walk: loop {
                 if item.count == 0 {
                     let node = &nodes[item.child as usize];
-                    let (enter, mut mask) = rs.slab4(&node.lo, &node.hi, cull);
+                    let (enter, hit) = pre.slab_lanes(&node.lo, &node.hi, cull);
+                    let mut mask = super::flat::bit_mask(hit);
                     if mask != 0 {
-                        let enter = enter.to_array();
                         // The lanes hit, sorted by entry (stable: lane order on ties).
                         let mut order = [0usize; WIDTH];
                         let mut n = 0;
@@ -344,7 +349,7 @@ impl Bvh {
         })
     }
 
-    /// [`Bvh::walk4`] on the binary nodes.
+    /// [`Bvh::walk_wide`] on the binary nodes.
     fn walk2(&self, pre: &RayPrecomp, t_max: f32, mut leaf: impl FnMut(usize, usize) -> LeafFlow) {
         let nodes = self.nodes.as_slice();
         let Some(root) = nodes.first() else {

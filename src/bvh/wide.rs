@@ -1,15 +1,20 @@
-//! The CPU's traversal layout: a 4-wide BVH collapsed from the binary one.
+//! The CPU's traversal layout: an 8-wide BVH collapsed from the binary one.
 //!
 //! The builder makes one tree, the binary [`Node`] array the GPU reads as it
 //! is (`shaders/trace_bvh.glsl`). [`collapse`] converts it once into
-//! [`Node4`]s for the CPU, which slab-tests four child boxes with one SIMD
-//! test ([`crate::geometry::RaySplat::slab4`]) instead of two boxes per
-//! binary node, and so loads fewer nodes per ray and runs fewer, wider box
-//! tests (tinybvh's `BVH` → `BVH4_CPU`, Embree's BVH4).
+//! [`WideNode`]s for the CPU, which slab-tests eight child boxes with one
+//! 8-lane test ([`crate::geometry::RayPrecomp::slab_lanes`], one 256-bit
+//! vector per operation where the build has AVX2) instead of two boxes per
+//! binary node (tinybvh's `BVH` → `BVH8_CPU`, Embree's BVH8). A ray through
+//! a large scene waits on its node loads, not on the box arithmetic: the
+//! 8-wide tree has about two thirds of the 4-wide tree's levels, so a ray
+//! loads fewer nodes one after the other (against the 4-wide tree it
+//! replaced, one thread: ToyCar, MetalRough and SheenCloth +10 %, +10 %,
+//! +14 %; BENCHMARKS.md, "Since 8926113").
 //!
 //! Each wide node takes a binary interior node's two children and repeatedly
 //! replaces its interior child with the largest surface area by that child's
-//! own two children until it has four (or only leaves are left): the
+//! own two children until it has eight (or only leaves are left): the
 //! children most rays enter are the ones worth opening. A binary subtree of
 //! at most [`GROUP`] triangles becomes one leaf lane: its triangles are
 //! contiguous in leaf order, and one 8-wide triangle test (the flat test's,
@@ -28,9 +33,10 @@ use super::node::Node;
 use glam::Vec3;
 
 /// Children per wide node.
-pub const WIDTH: usize = 4;
+pub const WIDTH: usize = 8;
 /// Triangles per [`Tri8`] group; binary subtrees this small become one leaf
-/// lane. Against leaf lanes of at most 4 triangles in 4-wide groups, on
+/// lane. Measured on the 4-wide tree this replaced: against leaf lanes of
+/// at most 4 triangles in 4-wide groups, on
 /// `hemi bench`'s ray sets, one thread (BENCHMARKS.md, "Since 5b85c30"):
 /// ToyCar's camera, bounce and shadow rays +10 %, +10 %, +12 %, the
 /// multi-light box's camera and bounce rays +19 % and +26 %. Lanes of up to
@@ -43,30 +49,32 @@ pub type Tri8 = TriGroup<{ GROUP as usize }>;
 /// The CPU's tree: wide nodes (root at 0) and the leaf triangle groups.
 #[derive(Clone, Debug, Default)]
 pub struct Wide {
-    pub nodes: Vec<Node4>,
+    pub nodes: Vec<WideNode>,
     pub tris: Vec<Tri8>,
 }
 
-/// Four child boxes in SoA order (`lo[axis][lane]`) and what each child is.
+/// Eight child boxes in SoA order (`lo[axis][lane]`) and what each child is.
 ///
 /// A lane with `count[lane] == 0` is an interior child, the wide node
 /// `child[lane]`; with `count > 0` it is a leaf of `count` triangles in the
-/// groups `tris[child ..]` (`⌈count/4⌉` of them). An unused lane has the box
+/// groups `tris[child ..]` (`⌈count/GROUP⌉` of them). An unused lane has the box
 /// `lo = hi = +∞`, which no ray enters: on each axis both slab distances are
 /// `±∞` of one sign, so either the entry is `+∞` or the exit `−∞`
-/// ([`crate::geometry::RaySplat::slab4`] rejects an entry of `+∞`).
-/// 128 bytes, two cache lines.
+/// ([`crate::geometry::RayPrecomp::slab_lanes`] rejects an entry of `+∞`).
+/// 256 bytes, four cache lines.
 #[repr(C, align(64))]
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Node4 {
+pub struct WideNode {
     pub lo: [[f32; WIDTH]; 3],
     pub hi: [[f32; WIDTH]; 3],
     pub child: [u32; WIDTH],
     pub count: [u32; WIDTH],
 }
 
-impl Node4 {
-    const EMPTY: Node4 = Node4 {
+const _: () = assert!(std::mem::size_of::<WideNode>() == 256);
+
+impl WideNode {
+    const EMPTY: WideNode = WideNode {
         lo: [[f32::INFINITY; WIDTH]; 3],
         hi: [[f32::INFINITY; WIDTH]; 3],
         child: [0; WIDTH],
@@ -115,8 +123,8 @@ pub fn collapse(
         Some(range) => shape.wide[0][0] = shape.leaf_lane(0, range),
         None => shape.fill(0, 0),
     }
-    let node4 = |lanes: &[Lane; WIDTH]| {
-        let mut w = Node4::EMPTY;
+    let wide_node = |lanes: &[Lane; WIDTH]| {
+        let mut w = WideNode::EMPTY;
         for (i, l) in lanes
             .iter()
             .enumerate()
@@ -137,13 +145,13 @@ pub fn collapse(
         Tri8::new(corners, first as usize, ids)
     };
     Wide {
-        nodes: super::par_map(&shape.wide, node4),
+        nodes: super::par_map(&shape.wide, wide_node),
         tris: super::par_map(&shape.groups, group),
     }
 }
 
 /// A wide node's lane as the first pass decides it: the binary node whose box
-/// it takes, and its `child` / `count` as in [`Node4`]; `count == u32::MAX`
+/// it takes, and its `child` / `count` as in [`WideNode`]; `count == u32::MAX`
 /// marks an unused lane.
 #[derive(Clone, Copy)]
 struct Lane {
@@ -208,12 +216,9 @@ impl Shape<'_> {
     fn fill(&mut self, b: usize, slot: usize) {
         let c = self.nodes[b].left_first as usize;
         // (binary node, its leaf range if it is a leaf lane)
-        let mut lanes = [
-            (c, self.leaf_range(c)),
-            (c + 1, self.leaf_range(c + 1)),
-            (0, None),
-            (0, None),
-        ];
+        let mut lanes = [(0, None); WIDTH];
+        lanes[0] = (c, self.leaf_range(c));
+        lanes[1] = (c + 1, self.leaf_range(c + 1));
         let mut n = 2;
         while n < WIDTH {
             // Open the interior lane with the largest area (the first on ties).

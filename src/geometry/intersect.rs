@@ -33,7 +33,7 @@
 //! of each bound measured by shrinking it), and scale invariance of renders.
 
 use super::Ray;
-use glam::{Vec3, Vec3A, Vec4};
+use glam::{Vec3, Vec3A};
 
 /// `γ₃ = 3u/(1 − 3u)` with `u = 2⁻²⁴`.
 const GAMMA3: f32 = 3.0 * (f32::EPSILON * 0.5) / (1.0 - 3.0 * (f32::EPSILON * 0.5));
@@ -137,68 +137,18 @@ impl RayPrecomp {
     }
 }
 
-/// A ray's constants splatted across four lanes, for testing four boxes at
-/// once ([`RaySplat::slab4`]), as the 4-wide BVH of `crate::bvh::wide` does
-/// (its leaves' triangles take the flat test's groups, `crate::bvh::flat`).
-#[derive(Clone, Copy, Debug)]
-pub struct RaySplat {
-    /// The scalar constants, for the triangle tests.
-    pub pre: RayPrecomp,
-    /// `origin[axis]` in every lane.
-    pub origin: [Vec4; 3],
-    pub inv_dir: [Vec4; 3],
-}
-
-impl RaySplat {
-    #[inline(always)]
-    pub fn new(r: &RayPrecomp) -> RaySplat {
-        RaySplat {
-            pre: *r,
-            origin: [0, 1, 2].map(|a| Vec4::splat(r.origin[a])),
-            inv_dir: [0, 1, 2].map(|a| Vec4::splat(r.inv_dir[a])),
-        }
-    }
-
-    /// [`RayPrecomp::slab`] for four boxes, `lo[axis][lane]`..`hi[axis][lane]`:
-    /// every lane computes exactly what `slab` computes for its box (the same
-    /// operations in the same order; the far scaling after the minimum gives
-    /// the same value, as rounding is monotonic). Returns the entry distances
-    /// and a bit mask of the lanes hit: entry `≤` exit, and entry `< +∞`
-    /// (what `slab`'s callers treat as a miss anyway).
-    #[inline(always)]
-    pub fn slab4(&self, lo: &[[f32; 4]; 3], hi: &[[f32; 4]; 3], t_max: f32) -> (Vec4, u32) {
-        let mut enter = Vec4::NEG_INFINITY;
-        let mut exit = Vec4::INFINITY;
-        for a in 0..3 {
-            let t0 = (Vec4::from_array(lo[a]) - self.origin[a]) * self.inv_dir[a];
-            let t1 = (Vec4::from_array(hi[a]) - self.origin[a]) * self.inv_dir[a];
-            let (mut near, mut far) = (t0.min(t1), t0.max(t1));
-            if self.pre.zero_dir {
-                // As in `slab`: a 0·∞ NaN leaves the axis unconstrained.
-                let on_plane = t0.is_nan_mask() | t1.is_nan_mask();
-                near = Vec4::select(on_plane, Vec4::NEG_INFINITY, near);
-                far = Vec4::select(on_plane, Vec4::INFINITY, far);
-            }
-            enter = enter.max(near);
-            exit = exit.min(far);
-        }
-        // Zero last, as `slab` takes it: `max` returns its second operand on
-        // equal zeros, so an entry of −0 becomes +0 there too.
-        let enter = enter.max(Vec4::ZERO);
-        let exit = (exit * (1.0 + 2.0 * GAMMA3)).min(Vec4::splat(t_max));
-        let hit = enter.cmple(exit) & enter.cmplt(Vec4::INFINITY);
-        (enter, hit.bitmask())
-    }
-}
-
 impl RayPrecomp {
-    /// [`RaySplat::slab4`] for `N` boxes, `lo[axis][lane]`..`hi[axis][lane]`,
-    /// written lane by lane so that the compiler vectorises it at the build's
-    /// width: the same operations in the same order, with `min` and `max` as
-    /// the vector instructions take them (`a < b ? a : b`, the second operand
-    /// where either is NaN). Returns the entry distances and a flag per lane
-    /// hit: entry `≤` exit, and entry `< +∞`. An unused lane with the box
-    /// `lo = hi = +∞` is never hit (its entry is `+∞` or its exit `−∞`).
+    /// [`RayPrecomp::slab`] for `N` boxes, `lo[axis][lane]`..`hi[axis][lane]`
+    /// (the wide tree's eight child boxes, the flat groups' boxes), written
+    /// lane by lane so that the compiler vectorises it at the build's width.
+    /// Every lane computes exactly what `slab` computes for its box: the same
+    /// operations in the same order, with `min` and `max` as the vector
+    /// instructions take them (`a < b ? a : b`, the second operand where
+    /// either is NaN), and the far scaling after the minimum gives the same
+    /// value, as rounding is monotonic. Returns the entry distances and a flag
+    /// per lane hit: entry `≤` exit, and entry `< +∞` (what `slab`'s callers
+    /// treat as a miss anyway). An unused lane with the box `lo = hi = +∞` is
+    /// never hit (its entry is `+∞` or its exit `−∞`).
     #[inline(always)]
     pub fn slab_lanes<const N: usize>(
         &self,
