@@ -49,7 +49,8 @@ const NO_ITEM: Item = Item {
 
 thread_local! {
     /// The wide walk's stack, one per thread: as a local array it would be
-    /// zeroed on every call (2 KiB, 6 % of the Cornell box's render time).
+    /// zeroed on every call (4.9 KiB; the 4-wide tree's 2 KiB cost 6 % of
+    /// the Cornell box's render time when that box still took the walk).
     static WIDE_STACK: std::cell::RefCell<[Item; WIDE_STACK_SIZE]> =
         const { std::cell::RefCell::new([NO_ITEM; WIDE_STACK_SIZE]) };
 }
