@@ -53,20 +53,22 @@ const C_BOXES: f32 = 0.5;
 
 /// The most triangles a scene may have for [`super::Bvh::intersect`] to
 /// test its groups instead of walking the tree. Measured single-thread
-/// (`examples/flat_bench.rs`, BENCHMARKS.md "Since 638b339"): with the
-/// groups' boxes the flat test takes 0.5–0.8× the walk's time on every
-/// scene tried from 16 to 256 triangles (the Cornell box's and the
-/// multi-light box's own rays, UV spheres, random soups), except an
-/// 8-triangle sphere (0.9×). Past 64 triangles the groups need more than
-/// one vector of boxes, and [`Flat::new`]'s clustering, which compares every
-/// pair of groups at every merge, grows with the cube of the count.
-pub const FLAT_MAX: usize = 64;
+/// (`examples/flat_bench.rs`, BENCHMARKS.md "Since 8926113"): the flat test
+/// takes 0.47–0.89× the 8-wide walk's time on every scene tried from 8 to
+/// 256 triangles (the Cornell box's and the multi-light box's own rays, UV
+/// spheres, random soups), and renders EmissiveStrengthTest (90 triangles)
+/// 9–14 % faster. The limit is [`Flat::new`]'s clustering, which compares
+/// every pair of groups at every merge and so grows with the cube of the
+/// count: 0.4 ms for 64 triangles, 3.3 ms for 128, 26 ms for 256, 0.2 s
+/// for 512 (best of five, this machine).
+pub const FLAT_MAX: usize = 128;
 
 /// The most triangles a scene may have for [`super::Bvh::occluder`] to test
 /// its groups instead of walking the tree; the same as [`FLAT_MAX`] since
 /// the groups have boxes (an any-hit query gained longer before, as it
-/// stops at the first hit in any group while the walk must still reach one).
-pub const FLAT_ANY_MAX: usize = 64;
+/// stops at the first hit in any group while the walk must still reach one;
+/// 0.46–0.67× the walk's time from 8 to 256 triangles).
+pub const FLAT_ANY_MAX: usize = 128;
 
 /// Whether this build makes [`Flat`]s: with 256-bit vectors a group is one
 /// instruction per operation; with the x86-64 baseline's 128-bit SSE, two,
@@ -704,7 +706,17 @@ mod tests {
     #[test]
     fn flat_test_is_the_scalar_test_over_every_triangle() {
         let (mut hits, mut rescued, mut rescued8) = (0, 0, 0);
-        for (n, seed) in [(1, 1), (5, 2), (16, 3), (17, 4), (32, 5), (45, 6), (64, 7)] {
+        for (n, seed) in [
+            (1, 1),
+            (5, 2),
+            (16, 3),
+            (17, 4),
+            (32, 5),
+            (45, 6),
+            (64, 7),
+            (100, 8),
+            (128, 9),
+        ] {
             let tris = scene(n, seed);
             // A permutation, as `tri_order` is (7 is prime to every `n` here).
             let order: Vec<u32> = (0..n as u32).map(|i| (i * 7 + 3) % n as u32).collect();

@@ -19,7 +19,7 @@
 //!   the binary one.
 //! * [`traverse`]: closest-hit and any-hit CPU traversal.
 //! * [`flat`]: for scenes of at most [`flat::FLAT_MAX`] triangles, groups of
-//!   eight triangles behind one vector of boxes instead of the walk (any-hit
+//!   eight triangles behind vectors of eight boxes instead of the walk (any-hit
 //!   queries up to [`flat::FLAT_ANY_MAX`]).
 //!
 //! `nodes` and `tri_order` are plain arrays meant to be uploaded to the GPU
