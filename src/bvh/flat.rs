@@ -477,14 +477,10 @@ fn lanes_of(mut mask: u32) -> impl Iterator<Item = usize> {
 #[inline(always)]
 pub(super) fn bit_mask<const N: usize>(flags: [bool; N]) -> u32 {
     const GATHER: u64 = 0x0102_0408_1020_4080;
-    const { assert!(N == 8 || N == 16) };
-    let mut bytes = [0u8; 16];
-    for i in 0..N {
-        bytes[i] = u8::from(flags[i]);
-    }
-    let bytes = u128::from_le_bytes(bytes);
-    let byte_mask = |x: u64| (x.wrapping_mul(GATHER) >> 56) as u32;
-    byte_mask(bytes as u64) | byte_mask((bytes >> 64) as u64) << 8
+    // Every caller has eight lanes: the groups, the wide nodes, the boxes.
+    const { assert!(N == 8) };
+    let bytes: [u8; 8] = std::array::from_fn(|i| u8::from(flags[i]));
+    (u64::from_le_bytes(bytes).wrapping_mul(GATHER) >> 56) as u32
 }
 
 /// The watertight test of [`intersect_triangle`] in every lane of `g`, the
@@ -813,11 +809,9 @@ mod tests {
 
     #[test]
     fn bit_mask_puts_lane_i_at_bit_i() {
-        for m in 0..=u16::MAX as u32 {
-            let flags: [bool; 16] = std::array::from_fn(|i| m >> i & 1 == 1);
+        for m in 0..=u8::MAX as u32 {
+            let flags: [bool; 8] = std::array::from_fn(|i| m >> i & 1 == 1);
             assert_eq!(bit_mask(flags), m);
-            let low: [bool; 8] = std::array::from_fn(|i| flags[i]);
-            assert_eq!(bit_mask(low), m & 0xff);
         }
     }
 

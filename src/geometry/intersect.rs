@@ -135,9 +135,7 @@ impl RayPrecomp {
             None
         }
     }
-}
 
-impl RayPrecomp {
     /// [`RayPrecomp::slab`] for `N` boxes, `lo[axis][lane]`..`hi[axis][lane]`
     /// (the wide tree's eight child boxes, the flat groups' boxes), written
     /// lane by lane so that the compiler vectorises it at the build's width.
