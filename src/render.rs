@@ -295,6 +295,10 @@ pub struct RenderReport {
     pub samples_per_second: f64,
     pub triangles: usize,
     pub lights: usize,
+    /// The binary tree the backend walked or collapsed: the one built
+    /// (leaves of up to 8 triangles, which the CPU tests as one group) for
+    /// the CPU and for ray query, the full one (`Bvh::binary`) for the GPU's
+    /// software BVH.
     pub bvh: BvhStats,
     /// Samples whose radiance was NaN or infinite (dropped from the image).
     pub nonfinite_samples: u64,
@@ -627,7 +631,12 @@ fn report(
             / seconds,
         triangles: ps.scene.triangle_count(),
         lights: ps.lights.len(),
-        bvh: ps.bvh.stats(),
+        // The tree this backend walked: the software BVH on a GPU walks the
+        // full binary tree, refined from the build's during the upload.
+        bvh: match &run.gpu {
+            Some(g) if g.accel == Accel::Bvh => ps.bvh.binary().stats(),
+            _ => ps.bvh.stats(),
+        },
         nonfinite_samples: run.nonfinite_samples,
         self_hits: rays.self_hits,
         // Leaks are counted by the CPU kernel only (they need the enclosure).

@@ -119,8 +119,8 @@ fn rays(bvh: &Bvh, b: Aabb, n: usize, seed: u32) -> Vec<Ray> {
             }
             if i % 7 == 0 {
                 // Rays towards a triangle vertex / edge midpoint, hitting exactly edges.
-                let t = &bvh.tris()
-                    [(r.next_f32() * bvh.tris().len() as f32) as usize % bvh.tris().len()];
+                let tris = &bvh.binary().tris;
+                let t = &tris[(r.next_f32() * tris.len() as f32) as usize % tris.len()];
                 let target = if i % 2 == 0 {
                     t[0]
                 } else {
@@ -223,12 +223,13 @@ fn check_against_brute(tris: &[Tri], n_rays: usize, seed: u32) -> usize {
 }
 
 /// The wide tree's invariants: every leaf position in exactly one group
-/// lane, group lanes holding `tris` in leaf order, every lane's box
-/// containing its subtree's triangles, unused lanes empty (`+∞` boxes).
-fn check_wide(bvh: &Bvh) {
+/// lane, group lanes holding `by_pos` (the triangles in `tri_order` order),
+/// every lane's box containing its subtree's triangles, unused lanes empty
+/// (`+∞` boxes).
+fn check_wide(bvh: &Bvh, by_pos: &[Tri]) {
     use hemi::bvh::wide::WIDTH;
     let w = &bvh.wide;
-    let n = bvh.tris().len();
+    let n = by_pos.len();
     if n == 0 {
         assert!(w.nodes.is_empty() && w.tris.is_empty());
         return;
@@ -277,7 +278,7 @@ fn check_wide(bvh: &Bvh) {
                 for l in 0..g.len as usize {
                     let k = g.first as usize + l;
                     covered[k] += 1;
-                    let t = bvh.tris()[k];
+                    let t = by_pos[k];
                     assert_eq!(g.corners(l), t, "group lane {l} vs tris[{k}]");
                     // Left untested only where the test can never hit: two equal corners.
                     let tested = t[0] != t[1] && t[1] != t[2] && t[2] != t[0];
@@ -301,74 +302,100 @@ fn contains(outer: &Aabb, inner: &Aabb) -> bool {
     outer.min.cmple(inner.min).all() && outer.max.cmpge(inner.max).all()
 }
 
-/// Structural invariants: permutation, containment, index ranges, adjacency, full use.
+/// Structural invariants of both trees, the one built and the full one
+/// ([`Bvh::binary`]), and of the wide tree.
 fn check_structure(bvh: &Bvh, tris: &[Tri]) {
+    let by_pos = check_tree("built", &bvh.nodes, &bvh.tri_order, tris);
+    let s = bvh.stats();
+    assert!(
+        s.max_leaf_size <= hemi::bvh::wide::GROUP,
+        "built: leaf of {}",
+        s.max_leaf_size
+    );
+    let b = bvh.binary();
+    let full = check_tree("full", &b.nodes, &b.tri_order, tris);
+    assert_eq!(b.tris, full, "Binary::tris in its leaf order");
+    assert!(b.stats().max_leaf_size <= 8 || tris.len() <= 8);
+    check_wide(bvh, &by_pos);
+}
+
+/// One binary tree's invariants: permutation, containment, index ranges,
+/// adjacency, full use. Returns the triangles in `tri_order` order.
+fn check_tree(name: &str, nodes: &[Node], tri_order: &[u32], tris: &[Tri]) -> Vec<Tri> {
     let n = tris.len();
-    assert_eq!(bvh.tri_order.len(), n);
-    assert_eq!(bvh.tris().len(), n);
+    assert_eq!(tri_order.len(), n, "{name}");
     let mut seen = vec![false; n];
-    for &i in &bvh.tri_order {
-        assert!(!seen[i as usize], "triangle {i} twice in tri_order");
+    for &i in tri_order {
+        assert!(!seen[i as usize], "{name}: triangle {i} twice in tri_order");
         seen[i as usize] = true;
     }
-    assert!(seen.iter().all(|&s| s), "triangle missing from tri_order");
-    for (k, &i) in bvh.tri_order.iter().enumerate() {
-        assert_eq!(bvh.tris()[k], tris[i as usize]);
-    }
+    assert!(
+        seen.iter().all(|&s| s),
+        "{name}: triangle missing from tri_order"
+    );
+    let by_pos: Vec<Tri> = tri_order.iter().map(|&i| tris[i as usize]).collect();
     if n == 0 {
-        assert!(bvh.nodes.is_empty());
-        check_wide(bvh);
-        return;
+        assert!(nodes.is_empty(), "{name}");
+        return by_pos;
     }
-    assert!(bvh.nodes.len() < 2 * n);
+    assert!(nodes.len() < 2 * n, "{name}");
     // Walk from the root; every node must be reached exactly once and every
     // triangle slot covered by exactly one leaf.
-    let mut reached = vec![false; bvh.nodes.len()];
+    let mut reached = vec![false; nodes.len()];
     let mut covered = vec![0u32; n];
     let mut stack = vec![0usize];
     reached[0] = true;
     while let Some(i) = stack.pop() {
-        let node: &Node = &bvh.nodes[i];
+        let node: &Node = &nodes[i];
         let b = node.bounds();
         if node.is_leaf() {
             let (f, c) = (node.left_first as usize, node.count as usize);
-            assert!(f + c <= n, "leaf {i} out of range");
+            assert!(f + c <= n, "{name}: leaf {i} out of range");
             for (k, cov) in covered.iter_mut().enumerate().skip(f).take(c) {
                 *cov += 1;
-                let tb = bounds(&[bvh.tris()[k]]);
+                let tb = bounds(&[by_pos[k]]);
                 assert!(
                     contains(&b, &tb),
-                    "leaf {i} does not contain triangle slot {k}"
+                    "{name}: leaf {i} does not contain triangle slot {k}"
                 );
             }
         } else {
             let c = node.left_first as usize;
             assert!(
-                c > i && c + 1 < bvh.nodes.len(),
-                "node {i}: children {c} out of range"
+                c > i && c + 1 < nodes.len(),
+                "{name}: node {i}: children {c} out of range"
             );
             for child in [c, c + 1] {
-                assert!(!reached[child], "node {child} reached twice");
+                assert!(!reached[child], "{name}: node {child} reached twice");
                 reached[child] = true;
                 assert!(
-                    contains(&b, &bvh.nodes[child].bounds()),
-                    "node {i} vs child {child}"
+                    contains(&b, &nodes[child].bounds()),
+                    "{name}: node {i} vs child {child}"
                 );
                 stack.push(child);
             }
         }
     }
-    assert!(reached.iter().all(|&r| r), "unused node slots");
+    assert!(reached.iter().all(|&r| r), "{name}: unused node slots");
     assert!(
         covered.iter().all(|&c| c == 1),
-        "tri_order slot not in exactly one leaf"
+        "{name}: tri_order slot not in exactly one leaf"
     );
-    let s = bvh.stats();
-    assert_eq!(s.nodes, bvh.nodes.len());
-    assert_eq!(s.leaves, bvh.nodes.len().div_ceil(2));
-    assert!(s.max_depth <= 60);
-    assert!(s.max_leaf_size as usize <= n.min(8) || n <= 8);
-    check_wide(bvh);
+    let leaves = nodes.iter().filter(|n| n.is_leaf()).count();
+    assert_eq!(leaves, nodes.len().div_ceil(2), "{name}");
+    let depth = {
+        let mut d = vec![0u32; nodes.len()];
+        for i in 0..nodes.len() {
+            if !nodes[i].is_leaf() {
+                let c = nodes[i].left_first as usize;
+                d[c] = d[i] + 1;
+                d[c + 1] = d[i] + 1;
+            }
+        }
+        d.into_iter().max().unwrap_or(0)
+    };
+    assert!(depth <= 60, "{name}: depth {depth}");
+    by_pos
 }
 
 #[test]
@@ -571,7 +598,7 @@ fn depth_stays_bounded_on_pathological_input() {
         })
         .collect();
     let bvh = Bvh::build(&tris);
-    let s = bvh.stats();
+    let s = bvh.binary().stats();
     assert!(s.max_depth <= 60, "depth {}", s.max_depth);
     assert!(
         s.max_depth >= 20,
@@ -605,6 +632,78 @@ fn build_is_deterministic_across_thread_counts() {
         assert_eq!(a.wide.tris, other.wide.tris);
     }
     check_structure(&a, &tris);
+}
+
+/// The full tree `Bvh::binary` refines from the built one is, node for node
+/// and id for id, the tree a build that splits every subtree (`group: 1`)
+/// makes: on soups of every size around the group size, the small-subtree
+/// size and the parallel threshold, on the depth-limited case, on
+/// coincident triangles and on sample models.
+#[test]
+fn refined_tree_is_the_full_build() {
+    use hemi::bvh::BuildParams;
+    let full = BuildParams {
+        group: 1,
+        ..BuildParams::default()
+    };
+    let exponential: Vec<Tri> = (0..300)
+        .map(|k| {
+            let x = 1.2f32.powi(k);
+            [
+                Vec3::new(x, 0.0, 0.0),
+                Vec3::new(x * 1.01, 1.0, 0.0),
+                Vec3::new(x, 0.0, 1.0),
+            ]
+        })
+        .collect();
+    let same = vec![[Vec3::ZERO, Vec3::X, Vec3::Y]; 40];
+    let mut cases: Vec<(String, Vec<Tri>)> =
+        [1, 2, 7, 8, 9, 15, 16, 17, 33, 500, 4095, 4096, 9000, 70_000]
+            .into_iter()
+            .map(|n| (format!("soup {n}"), soup(n, 0.05, 30 + n as u32)))
+            .collect();
+    cases.push(("slivers".into(), slivers(2000, 31)));
+    cases.push(("grid".into(), axis_grid(12)));
+    cases.push(("exponential".into(), exponential));
+    cases.push(("coincident".into(), same));
+    for m in ["Suzanne/glTF/Suzanne.gltf", "ToyCar/glTF/ToyCar.gltf"] {
+        cases.push((m.into(), sample_model(m).1));
+    }
+    for (name, tris) in &cases {
+        let built = Bvh::build(tris);
+        let want = Bvh::build_with(tris, &full);
+        let got = built.binary();
+        assert_eq!(got.nodes, want.nodes, "{name}: nodes");
+        assert_eq!(got.tri_order, want.tri_order, "{name}: tri_order");
+        assert_eq!(got.stats(), want.stats(), "{name}: stats");
+        // The built tree stops at subtrees of the group size, so it has
+        // fewer nodes wherever a subtree of 2..=8 triangles was split.
+        assert!(built.nodes.len() <= want.nodes.len(), "{name}");
+        if tris.len() >= 500 {
+            assert!(
+                built.nodes.len() * 2 < want.nodes.len(),
+                "{name}: {} vs {}",
+                built.nodes.len(),
+                want.nodes.len()
+            );
+        }
+        // What the CPU walks is the same either way: the wide tree's shape.
+        assert_eq!(built.wide.nodes, want.wide.nodes, "{name}: wide nodes");
+        assert_eq!(
+            built
+                .wide
+                .tris
+                .iter()
+                .map(|g| (g.first, g.len))
+                .collect::<Vec<_>>(),
+            want.wide
+                .tris
+                .iter()
+                .map(|g| (g.first, g.len))
+                .collect::<Vec<_>>(),
+            "{name}: groups"
+        );
+    }
 }
 
 /// SAH cost of a naive tree: split at the object median of the longest
@@ -659,7 +758,7 @@ fn sah_beats_median_split() {
     }
     tris.extend(soup(50, 0.5, 200).into_iter().map(|t| t.map(|p| p * 50.0)));
     let bvh = Bvh::build(&tris);
-    let sah = bvh.sah_cost() as f64;
+    let sah = bvh.binary().stats().sah_cost as f64;
     let median = median_tree_cost(&tris);
     eprintln!("clustered: binned SAH {sah} vs median {median}");
     assert!(
@@ -684,7 +783,7 @@ fn sah_beats_median_split() {
         }
     }
     let bvh = Bvh::build(&grid);
-    let sah = bvh.sah_cost() as f64;
+    let sah = bvh.binary().stats().sah_cost as f64;
     let median = median_tree_cost(&grid);
     assert!(
         sah <= median * 1.02,

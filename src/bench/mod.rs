@@ -893,8 +893,9 @@ pub fn format_table(rep: &BenchReport) -> String {
         for b in &rays.builds {
             let _ = writeln!(
                 s,
-                "  {:<40} {:>9} triangles {:>9.1} ms {:>8.0} ms/Mtri  SAH {:.1}",
-                b.input, b.triangles, b.ms, b.ms_per_mtri, b.sah_cost
+                "  {:<40} {:>9} triangles {:>9.1} ms {:>8.0} ms/Mtri  SAH {:.1}  \
+                 (the GPU's full tree: +{:.1} ms, SAH {:.1})",
+                b.input, b.triangles, b.ms, b.ms_per_mtri, b.sah_cost, b.refine_ms, b.full_sah_cost
             );
         }
         for rb in &rays.backends {

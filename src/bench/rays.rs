@@ -94,9 +94,15 @@ pub struct BuildBench {
     pub ms: f64,
     pub ms_per_mtri: f64,
     pub repeats: usize,
+    /// The tree as built (its leaves the subtrees of at most 8 triangles
+    /// that the CPU's wide tree tests as one group).
     pub sah_cost: f32,
     pub nodes: usize,
     pub max_depth: u32,
+    /// Refining it into the full binary tree the GPU's software BVH walks
+    /// ([`Bvh::binary`], once per scene, with the upload), and that tree's SAH cost.
+    pub refine_ms: f64,
+    pub full_sah_cost: f32,
 }
 
 /// Builds a BVH over `tris` `repeats` times with `params` and keeps the fastest.
@@ -116,6 +122,7 @@ pub fn build_bench(
     }
     let bvh = bvh.expect("at least one build");
     let s = bvh.stats();
+    let full = bvh.binary();
     let b = BuildBench {
         input: input.into(),
         triangles: tris.len(),
@@ -125,6 +132,8 @@ pub fn build_bench(
         sah_cost: s.sah_cost,
         nodes: s.nodes,
         max_depth: s.max_depth,
+        refine_ms: full.seconds * 1e3,
+        full_sah_cost: full.stats().sah_cost,
     };
     (b, bvh)
 }

@@ -21,10 +21,17 @@
 //!    bin into two sets of bins (even and odd primitives), so that runs of
 //!    neighbouring triangles in one bin do not serialise on its updates.
 //! 3. A leaf is made when the best split is no cheaper than the leaf cost
-//!    `C_isect·N` and `N <= max_leaf`. Nodes with more triangles are always
-//!    split; when no plane separates them (all centroids equal, non-finite
-//!    coordinates) an object-median split along the widest centroid axis is
-//!    used instead.
+//!    `C_isect·N` and `N <= max_leaf`, and always at `N <= group` (8 by
+//!    default, [`BuildParams::group`]). Nodes with more than `max_leaf`
+//!    triangles are always split; when no plane separates them (all
+//!    centroids equal, non-finite coordinates) an object-median split along
+//!    the widest centroid axis is used instead. Stopping at `group` is what
+//!    the CPU needs: its wide tree takes a subtree of at most eight
+//!    triangles as one leaf lane, tested as one 8-lane group whatever its
+//!    shape, so the levels below were built for nothing (two thirds of the
+//!    nodes; MetalRough's build 0.34 → 0.28 s per million triangles,
+//!    BENCHMARKS.md "Since e397026"). `refine` builds those levels
+//!    afterwards, for the GPU's binary walk, into exactly the full tree.
 //! 4. Parallelism: above `PAR_THRESHOLD` triangles the two halves are built
 //!    with `rayon::join`; above `PAR_NODE` the node's own binning is a
 //!    parallel fold of per-chunk bins, so the top levels, which every
@@ -91,6 +98,14 @@ pub struct BuildParams {
     pub max_leaf: u32,
     /// Centroid bins per axis (clamped to `2..=MAX_BINS`).
     pub bins: usize,
+    /// Subtrees of at most this many triangles end as one leaf, with no SAH
+    /// decision below them (clamped to `1..=min(max_leaf, SMALL)`; 1 builds
+    /// the full tree). The default, [`super::wide::GROUP`], stops where the
+    /// CPU's wide tree stops reading: it tests such a subtree as one
+    /// 8-lane group whatever its shape. `refine` (through
+    /// [`super::Bvh::binary`]) splits those leaves afterwards, into exactly
+    /// the tree `group: 1` builds.
+    pub group: u32,
 }
 
 impl Default for BuildParams {
@@ -100,6 +115,7 @@ impl Default for BuildParams {
             c_isect: C_ISECT,
             max_leaf: MAX_LEAF_SIZE,
             bins: BINS,
+            group: super::wide::GROUP,
         }
     }
 }
@@ -251,24 +267,14 @@ pub(crate) fn build(
         n < (u32::MAX / 2) as usize,
         "BVH: too many triangles for u32 node indices"
     );
-    let params = BuildParams {
-        max_leaf: params.max_leaf.max(1),
-        bins: params.bins.clamp(2, MAX_BINS),
-        ..*params
-    };
+    let params = params.clamped();
     if n == 0 {
         return Built {
             nodes: Vec::new(),
             tri_order: Vec::new(),
         };
     }
-    let mut prims: Vec<PrimRef> = super::par_map_range(n, |i| {
-        let [a, b, c] = corners(i).map(Vec3A::from);
-        Box3 {
-            lo: a.min(b).min(c),
-            hi: a.max(b).max(c),
-        }
-    });
+    let mut prims: Vec<PrimRef> = super::par_map_range(n, |i| prim_ref(corners(i)));
     let mut ids: Vec<u32> = (0..n as u32).collect();
     let bounds = Bounds::of_par(&prims);
     let part = Part {
@@ -280,6 +286,146 @@ pub(crate) fn build(
         nodes: flatten(sub),
         tri_order: ids,
     }
+}
+
+impl BuildParams {
+    /// The values [`build`] and [`refine`] use.
+    fn clamped(&self) -> BuildParams {
+        let max_leaf = self.max_leaf.max(1);
+        BuildParams {
+            max_leaf,
+            bins: self.bins.clamp(2, MAX_BINS),
+            group: self.group.clamp(1, max_leaf.min(SMALL as u32)),
+            ..*self
+        }
+    }
+}
+
+#[inline(always)]
+fn prim_ref(corners: [Vec3; 3]) -> PrimRef {
+    let [a, b, c] = corners.map(Vec3A::from);
+    Box3 {
+        lo: a.min(b).min(c),
+        hi: a.max(b).max(c),
+    }
+}
+
+/// The full tree of `nodes` over `tri_order`, a tree [`build`] made with `params`: every
+/// leaf of two or more triangles (a subtree the build stopped at, at most
+/// `params.group` triangles) split by the exact SAH sweep of
+/// [`build_small`], as [`build`] with `group: 1` would have split it.
+/// Every decision is the one that build makes (a subtree's sorted orders
+/// are its parent's, restricted; its depth is the same), and the nodes are
+/// laid out in the same order, so the output is that build's, node for
+/// node and id for id (`tests/bvh.rs`). `corners(id)` gives triangle `id`'s
+/// corners, as it did to [`build`].
+pub(crate) fn refine(
+    nodes: &[Node],
+    tri_order: &[u32],
+    corners: &(impl Fn(usize) -> [Vec3; 3] + Sync),
+    params: &BuildParams,
+) -> Built {
+    let params = BuildParams {
+        group: 1,
+        ..params.clamped()
+    };
+    if nodes.is_empty() {
+        return Built {
+            nodes: Vec::new(),
+            tri_order: Vec::new(),
+        };
+    }
+    let mut ids = tri_order.to_vec();
+    let mut prims: Vec<PrimRef> = super::par_map(&ids, |&id| prim_ref(corners(id as usize)));
+    let part = Part {
+        prims: &mut prims,
+        ids: &mut ids,
+    };
+    let sub = refine_par(nodes, 0, part, 0, 0, &params);
+    Built {
+        nodes: flatten(sub),
+        tri_order: ids,
+    }
+}
+
+/// [`build_par`] over the coarse subtree at `coarse[i]`: the same
+/// parallel splits (a subtree's size decides them, and sizes above
+/// `group` are the same in both trees), so [`flatten`] lays it out the same.
+fn refine_par(
+    coarse: &[Node],
+    i: usize,
+    part: Part,
+    first: u32,
+    depth: u32,
+    params: &BuildParams,
+) -> Sub {
+    let node = &coarse[i];
+    let n = part.len();
+    if n < PAR_THRESHOLD || node.is_leaf() {
+        let mut local = Vec::with_capacity(2 * n - 1);
+        local.push(PLACEHOLDER);
+        refine_seq(coarse, i, part, first, depth, params, &mut local, 0);
+        return Sub::Seq(local);
+    }
+    let c = node.left_first as usize;
+    let mid = right_first(coarse, c) - first;
+    let (l, r) = part.split_at(mid as usize);
+    let (left, right) = rayon::join(
+        || refine_par(coarse, c, l, first, depth + 1, params),
+        || refine_par(coarse, c + 1, r, first + mid, depth + 1, params),
+    );
+    Sub::Par {
+        bounds: node.bounds(),
+        left: Box::new(left),
+        right: Box::new(right),
+    }
+}
+
+/// [`build_seq`] over the coarse subtree at `coarse[i]`: interior nodes
+/// copied in its depth-first order, leaves split by [`build_small`].
+#[allow(clippy::too_many_arguments)]
+fn refine_seq(
+    coarse: &[Node],
+    i: usize,
+    mut part: Part,
+    first: u32,
+    depth: u32,
+    params: &BuildParams,
+    out: &mut Vec<Node>,
+    slot: usize,
+) {
+    let node = coarse[i];
+    if node.is_leaf() {
+        if part.len() < 2 {
+            out[slot] = node;
+        } else {
+            let geom = Box3 {
+                lo: Vec3A::from_array(node.min),
+                hi: Vec3A::from_array(node.max),
+            };
+            build_small(&mut part, first, geom, depth, params, out, slot);
+        }
+        return;
+    }
+    let child = out.len();
+    out.push(PLACEHOLDER);
+    out.push(PLACEHOLDER);
+    out[slot] = Node::interior(&node.bounds(), child as u32);
+    let c = node.left_first as usize;
+    let mid = right_first(coarse, c) - first;
+    let (l, r) = part.split_at(mid as usize);
+    refine_seq(coarse, c, l, first, depth + 1, params, out, child);
+    let right = first + mid;
+    refine_seq(coarse, c + 1, r, right, depth + 1, params, out, child + 1);
+}
+
+/// The first leaf position of the right child of the pair at `coarse[c]`.
+fn right_first(coarse: &[Node], c: usize) -> u32 {
+    let mut n = &coarse[c + 1];
+    while !n.is_leaf() {
+        n = &coarse[n.left_first as usize];
+    }
+    n.left_first
 }
 
 /// Lays out the subtrees: root at 0, each `Par` node's children as a pair
@@ -830,7 +976,7 @@ impl Small<'_> {
     fn decide(&self, lo: usize, hi: usize, geom: &Box3, depth: u32) -> Option<(usize, usize)> {
         let m = hi - lo;
         let params = self.params;
-        if m <= 1 {
+        if m <= params.group as usize {
             return None;
         }
         if depth + ceil_log2(m) >= DEPTH_LIMIT {

@@ -14,7 +14,10 @@
 //! ```
 //!
 //! * [`node`]: the 32-byte [`Node`] (GPU-compatible layout).
-//! * [`build`]: binned-SAH, parallel, deterministic construction.
+//! * [`build`]: binned-SAH, parallel, deterministic construction. It stops
+//!   at subtrees of at most eight triangles ([`BuildParams::group`]), which
+//!   the CPU tests as one group; [`Bvh::binary`] splits those on demand
+//!   into the full tree for the GPU.
 //! * [`wide`]: the 8-wide [`WideNode`] tree the CPU traverses, collapsed from
 //!   the binary one.
 //! * [`traverse`]: closest-hit and any-hit CPU traversal.
@@ -22,8 +25,8 @@
 //!   eight triangles behind vectors of eight boxes instead of the walk (any-hit
 //!   queries up to [`flat::FLAT_ANY_MAX`]).
 //!
-//! `nodes` and `tri_order` are plain arrays meant to be uploaded to the GPU
-//! unchanged (`bytemuck::cast_slice`). An empty scene gives empty arrays
+//! [`Binary`]'s `nodes` and `tri_order` are plain arrays meant to be
+//! uploaded to the GPU unchanged (`bytemuck::cast_slice`). An empty scene gives empty arrays
 //! (no root node), which the traversal treats as "hits nothing"; a GPU
 //! uploader must bind a dummy buffer and skip traversal in that case.
 
@@ -68,14 +71,20 @@ pub(crate) fn par_map_range<U: Send>(n: usize, f: impl Fn(usize) -> U + Sync + S
 /// A BVH over a triangle list, with the triangles' vertices copied in leaf order.
 #[derive(Clone, Debug)]
 pub struct Bvh {
-    /// Flat nodes; root at 0, siblings adjacent. Empty for an empty scene.
+    /// The binary tree as built: root at 0, siblings adjacent; empty for an
+    /// empty scene. Its leaves are the subtrees of at most
+    /// [`BuildParams::group`] triangles (8 by default), which the wide tree
+    /// tests as one group whatever their shape, so the build does not split
+    /// them; [`Bvh::binary`] is the full tree.
     pub nodes: Vec<Node>,
-    /// Leaf ranges index this; it maps to original triangle indices.
+    /// Leaf ranges of `nodes` (and of `wide`, `flat`) index this; it maps
+    /// to original triangle indices.
     pub tri_order: Vec<u32>,
-    /// [`Bvh::tris`], made on first use: only the binary walk (the GPU's
-    /// twin, and the GPU upload) reads it; the CPU's wide walk has the same
-    /// corners in its groups, so a render on the CPU never makes it.
-    tris: std::sync::OnceLock<Vec<[Vec3; 3]>>,
+    /// What `nodes` was built with, for [`Bvh::binary`].
+    params: BuildParams,
+    /// [`Bvh::binary`], made on first use: only the binary walk (the GPU's
+    /// tree, and its CPU twin) reads it, so a render on the CPU never makes it.
+    binary: std::sync::OnceLock<Binary>,
     /// The CPU's 8-wide copy of `nodes` and the triangles ([`wide::collapse`]).
     pub wide: Wide,
     /// The triangles in boxed groups of eight, which [`Bvh::occluder`] tests
@@ -89,6 +98,32 @@ pub struct Bvh {
     /// thread, 6.8–6.9 against 8.3–8.7 M rays/s, twice; the call structure
     /// unchanged, so likely code layout).
     pub flat_closest: bool,
+}
+
+/// The full binary tree: [`Bvh::nodes`] with every leaf split by the exact
+/// SAH (`build::refine`), the tree a build with `group: 1` makes, node
+/// for node. The GPU's software BVH (`shaders/trace_bvh.glsl`) walks it as
+/// it is, and [`Bvh::intersect_binary`] on the CPU.
+#[derive(Clone, Debug)]
+pub struct Binary {
+    /// Root at 0, siblings adjacent; empty for an empty scene.
+    pub nodes: Vec<Node>,
+    /// Leaf ranges of `nodes` index this; it maps to original triangle
+    /// indices. The same ids as [`Bvh::tri_order`], each leaf of that
+    /// tree's permuted within its own range.
+    pub tri_order: Vec<u32>,
+    /// The triangles' corners in this tree's leaf order: `tris[i]` is
+    /// triangle `tri_order[i]`, so a leaf is one contiguous run.
+    pub tris: Vec<[Vec3; 3]>,
+    /// Wall time [`Bvh::binary`] took to make it.
+    pub seconds: f64,
+}
+
+impl Binary {
+    /// [`Bvh::stats`] of this tree.
+    pub fn stats(&self) -> BvhStats {
+        stats(&self.nodes)
+    }
 }
 
 /// Summary numbers of a built BVH (for logs and `--stats` output).
@@ -142,23 +177,36 @@ impl Bvh {
             flat,
             nodes: built.nodes,
             tri_order: built.tri_order,
-            tris: std::sync::OnceLock::new(),
+            params: *params,
+            binary: std::sync::OnceLock::new(),
         }
     }
 
-    /// The triangles' corners in leaf order: `tris()[i]` is the input
-    /// triangle `tri_order[i]`, so a binary leaf's triangles are contiguous.
-    /// Copied out of the wide tree's groups, which hold every leaf position
-    /// once, the first time it is asked for.
-    pub fn tris(&self) -> &[[Vec3; 3]] {
-        self.tris.get_or_init(|| {
-            let mut out = vec![[Vec3::ZERO; 3]; self.tri_order.len()];
+    /// The full binary tree ([`Binary`]), refined from `nodes` the first
+    /// time it is asked for. The triangles' corners come from the wide
+    /// tree's groups, which hold every leaf position of `tri_order` once.
+    pub fn binary(&self) -> &Binary {
+        self.binary.get_or_init(|| {
+            let start = std::time::Instant::now();
+            let mut by_pos = vec![[Vec3::ZERO; 3]; self.tri_order.len()];
             for g in &self.wide.tris {
                 for lane in 0..g.len as usize {
-                    out[g.first as usize + lane] = g.corners(lane);
+                    by_pos[g.first as usize + lane] = g.corners(lane);
                 }
             }
-            out
+            let mut pos_of = vec![0u32; self.tri_order.len()];
+            for (pos, &id) in self.tri_order.iter().enumerate() {
+                pos_of[id as usize] = pos as u32;
+            }
+            let corners = |id: usize| by_pos[pos_of[id] as usize];
+            let full = build::refine(&self.nodes, &self.tri_order, &corners, &self.params);
+            let tris = par_map(&full.tri_order, |&id| corners(id as usize));
+            Binary {
+                nodes: full.nodes,
+                tri_order: full.tri_order,
+                tris,
+                seconds: start.elapsed().as_secs_f64(),
+            }
         })
     }
 
@@ -169,44 +217,50 @@ impl Bvh {
         self.stats().sah_cost
     }
 
-    /// Node and leaf counts, depth, SAH cost and largest leaf, in one walk.
+    /// Node and leaf counts, depth, SAH cost and largest leaf, in one walk
+    /// (of `nodes`, the tree as built; [`Binary::stats`] for the full tree).
     pub fn stats(&self) -> BvhStats {
-        let mut s = BvhStats {
-            nodes: self.nodes.len(),
-            leaves: 0,
-            max_depth: 0,
-            sah_cost: 0.0,
-            max_leaf_size: 0,
-        };
-        let Some(root) = self.nodes.first() else {
-            return s;
-        };
-        let root_area = root.bounds().area() as f64;
-        let rel = |n: &Node| {
-            if root_area > 0.0 {
-                n.bounds().area() as f64 / root_area
-            } else {
-                1.0
-            }
-        };
-        // Accumulate in f64: millions of small terms.
-        let mut cost = 0.0f64;
-        let mut stack = vec![(0usize, 0u32)];
-        while let Some((i, depth)) = stack.pop() {
-            let n = &self.nodes[i];
-            if n.is_leaf() {
-                s.leaves += 1;
-                s.max_depth = s.max_depth.max(depth);
-                s.max_leaf_size = s.max_leaf_size.max(n.count);
-                cost += C_ISECT as f64 * n.count as f64 * rel(n);
-            } else {
-                cost += C_TRAV as f64 * rel(n);
-                let c = n.left_first as usize;
-                stack.push((c + 1, depth + 1));
-                stack.push((c, depth + 1));
-            }
-        }
-        s.sah_cost = cost as f32;
-        s
+        stats(&self.nodes)
     }
+}
+
+/// [`Bvh::stats`] of the tree `nodes`.
+fn stats(nodes: &[Node]) -> BvhStats {
+    let mut s = BvhStats {
+        nodes: nodes.len(),
+        leaves: 0,
+        max_depth: 0,
+        sah_cost: 0.0,
+        max_leaf_size: 0,
+    };
+    let Some(root) = nodes.first() else {
+        return s;
+    };
+    let root_area = root.bounds().area() as f64;
+    let rel = |n: &Node| {
+        if root_area > 0.0 {
+            n.bounds().area() as f64 / root_area
+        } else {
+            1.0
+        }
+    };
+    // Accumulate in f64: millions of small terms.
+    let mut cost = 0.0f64;
+    let mut stack = vec![(0usize, 0u32)];
+    while let Some((i, depth)) = stack.pop() {
+        let n = &nodes[i];
+        if n.is_leaf() {
+            s.leaves += 1;
+            s.max_depth = s.max_depth.max(depth);
+            s.max_leaf_size = s.max_leaf_size.max(n.count);
+            cost += C_ISECT as f64 * n.count as f64 * rel(n);
+        } else {
+            cost += C_TRAV as f64 * rel(n);
+            let c = n.left_first as usize;
+            stack.push((c + 1, depth + 1));
+            stack.push((c, depth + 1));
+        }
+    }
+    s.sah_cost = cost as f32;
+    s
 }

@@ -1,7 +1,7 @@
 //! CPU traversal: closest hit ([`Bvh::intersect`]) and any hit ([`Bvh::occluded`],
 //! [`Bvh::occluder`]) over the 8-wide tree ([`super::wide`]), and the same
-//! over the binary tree ([`Bvh::intersect_binary`], [`Bvh::occluder_binary`]),
-//! the simple twin the wide walk is tested against and the one
+//! over the full binary tree ([`Bvh::intersect_binary`], [`Bvh::occluder_binary`]
+//! on [`Bvh::binary`]), the simple twin the wide walk is tested against and the one
 //! `shaders/trace_bvh.glsl` mirrors. For a tiny scene `intersect` and
 //! `occluder` test its boxed groups of eight triangles instead
 //! ([`super::flat`], where the build has 256-bit vectors); `intersect_wide`
@@ -14,8 +14,9 @@
 //! on pop when a closer hit has been found meanwhile (see `CULL_MARGIN` for
 //! why the comparison has a few ulps of slack). Shadow rays take the same
 //! order: the nearest child tends to hold the occluder of a ray leaving a
-//! surface. Leaves read their triangles from `Bvh::tris`, which holds the
-//! vertices in `tri_order` order, so a leaf is one contiguous run of memory.
+//! surface. Binary leaves read their triangles from `Binary::tris`, which
+//! holds the vertices in its `tri_order` order, so a leaf is one contiguous
+//! run of memory; wide leaves read the groups.
 //!
 //! Box and triangle tests are the shared robust ones of
 //! [`crate::geometry::intersect`] (conservative slab, watertight triangle), so a
@@ -30,6 +31,7 @@ use super::node::Node;
 use super::wide::{Tri8, GROUP, WIDTH};
 use super::Bvh;
 use crate::geometry::{intersect_triangle, Ray, RayPrecomp};
+use glam::Vec3;
 use std::ops::ControlFlow;
 
 /// Binary traversal stack entries. Each level pushes at most one node and
@@ -107,8 +109,14 @@ impl Closest {
 
     /// Tests the binary leaf `tris[first..first + count]` against the closest `t` so far.
     #[inline(always)]
-    fn leaf(&mut self, bvh: &Bvh, pre: &RayPrecomp, first: usize, count: usize) -> LeafFlow {
-        for (i, v) in bvh.tris()[first..first + count].iter().enumerate() {
+    fn leaf(
+        &mut self,
+        tris: &[[Vec3; 3]],
+        pre: &RayPrecomp,
+        first: usize,
+        count: usize,
+    ) -> LeafFlow {
+        for (i, v) in tris[first..first + count].iter().enumerate() {
             if let Some(h) = intersect_triangle(pre, v[0], v[1], v[2], self.t) {
                 self.t = h.t;
                 self.best = Some((first + i, h.b1, h.b2));
@@ -129,10 +137,11 @@ impl Closest {
         ControlFlow::Continue(self.t)
     }
 
-    fn hit(self, bvh: &Bvh) -> Option<Hit> {
+    /// The hit, its position mapped to a triangle by `tri_order`.
+    fn hit(self, tri_order: &[u32]) -> Option<Hit> {
         self.best.map(|(i, b1, b2)| Hit {
             t: self.t,
-            tri: bvh.tri_order[i],
+            tri: tri_order[i],
             b1,
             b2,
         })
@@ -167,8 +176,14 @@ impl AnyHit {
 
     /// Tests the binary leaf `tris[first..first + count]`.
     #[inline(always)]
-    fn leaf(&mut self, bvh: &Bvh, pre: &RayPrecomp, first: usize, count: usize) -> LeafFlow {
-        self.found = bvh.tris()[first..first + count]
+    fn leaf(
+        &mut self,
+        tris: &[[Vec3; 3]],
+        pre: &RayPrecomp,
+        first: usize,
+        count: usize,
+    ) -> LeafFlow {
+        self.found = tris[first..first + count]
             .iter()
             .position(|v| intersect_triangle(pre, v[0], v[1], v[2], self.t_max).is_some())
             .map(|i| first + i);
@@ -185,8 +200,9 @@ impl AnyHit {
         self.flow()
     }
 
-    fn hit(self, bvh: &Bvh) -> Option<u32> {
-        self.found.map(|i| bvh.tri_order[i])
+    /// The triangle found, its position mapped by `tri_order`.
+    fn hit(self, tri_order: &[u32]) -> Option<u32> {
+        self.found.map(|i| tri_order[i])
     }
 }
 
@@ -208,7 +224,7 @@ impl Bvh {
         let pre = RayPrecomp::new(ray);
         let mut c = Closest::new(ray.t_max);
         self.walk_wide(&pre, ray.t_max, |g, n| c.leaf_wide(self, &pre, g, n));
-        c.hit(self)
+        c.hit(&self.tri_order)
     }
 
     /// Whether anything is hit with `0 < t < ray.t_max` (stops at the first hit).
@@ -234,7 +250,7 @@ impl Bvh {
         let pre = RayPrecomp::new(ray);
         let mut a = AnyHit::new(ray.t_max);
         self.walk_wide(&pre, ray.t_max, |g, n| a.leaf_wide(self, &pre, g, n));
-        a.hit(self)
+        a.hit(&self.tri_order)
     }
 
     /// [`Bvh::intersect`] over `flat`'s groups (a `Flat` of this BVH's `tri_order`).
@@ -256,20 +272,26 @@ impl Bvh {
         flat.any(&pre, ray.t_max).map(|pos| self.tri_order[pos])
     }
 
-    /// [`Bvh::intersect`] on the binary nodes, as the GPU traverses them.
+    /// [`Bvh::intersect`] on the full binary tree ([`Bvh::binary`]), as the GPU traverses it.
     pub fn intersect_binary(&self, ray: &Ray) -> Option<Hit> {
+        let b = self.binary();
         let pre = RayPrecomp::new(ray);
         let mut c = Closest::new(ray.t_max);
-        self.walk2(&pre, ray.t_max, |f, n| c.leaf(self, &pre, f, n));
-        c.hit(self)
+        walk2(&b.nodes, &pre, ray.t_max, |f, n| {
+            c.leaf(&b.tris, &pre, f, n)
+        });
+        c.hit(&b.tri_order)
     }
 
-    /// [`Bvh::occluder`] on the binary nodes, as the GPU traverses them.
+    /// [`Bvh::occluder`] on the full binary tree ([`Bvh::binary`]), as the GPU traverses it.
     pub fn occluder_binary(&self, ray: &Ray) -> Option<u32> {
+        let b = self.binary();
         let pre = RayPrecomp::new(ray);
         let mut a = AnyHit::new(ray.t_max);
-        self.walk2(&pre, ray.t_max, |f, n| a.leaf(self, &pre, f, n));
-        a.hit(self)
+        walk2(&b.nodes, &pre, ray.t_max, |f, n| {
+            a.leaf(&b.tris, &pre, f, n)
+        });
+        a.hit(&b.tri_order)
     }
 
     /// Walks the wide tree nearest child first, calling `leaf(group, count)`
@@ -349,55 +371,59 @@ impl Bvh {
             }
         })
     }
+}
 
-    /// [`Bvh::walk_wide`] on the binary nodes.
-    fn walk2(&self, pre: &RayPrecomp, t_max: f32, mut leaf: impl FnMut(usize, usize) -> LeafFlow) {
-        let nodes = self.nodes.as_slice();
-        let Some(root) = nodes.first() else {
-            return;
-        };
-        let mut cull = t_max * CULL_MARGIN;
-        if entry(pre, root, cull) == f32::INFINITY {
-            return;
-        }
-        let mut stack = [(0u32, 0.0f32); STACK_SIZE];
-        let mut sp = 0usize;
-        let mut node = root;
-        'walk: loop {
-            if node.is_leaf() {
-                match leaf(node.left_first as usize, node.count as usize) {
-                    ControlFlow::Break(()) => return,
-                    ControlFlow::Continue(t) => cull = t * CULL_MARGIN,
-                }
-            } else {
-                let c = node.left_first as usize;
-                let (a, b) = (&nodes[c], &nodes[c + 1]);
-                let ta = entry(pre, a, cull);
-                let tb = entry(pre, b, cull);
-                let (near, far, tnear, tfar) = if ta <= tb {
-                    (c, c + 1, ta, tb)
-                } else {
-                    (c + 1, c, tb, ta)
-                };
-                if tnear < f32::INFINITY {
-                    if tfar < f32::INFINITY {
-                        stack[sp] = (far as u32, tfar);
-                        sp += 1;
-                    }
-                    node = &nodes[near];
-                    continue 'walk;
-                }
+/// [`Bvh::walk_wide`] on the binary tree `nodes`.
+fn walk2(
+    nodes: &[Node],
+    pre: &RayPrecomp,
+    t_max: f32,
+    mut leaf: impl FnMut(usize, usize) -> LeafFlow,
+) {
+    let Some(root) = nodes.first() else {
+        return;
+    };
+    let mut cull = t_max * CULL_MARGIN;
+    if entry(pre, root, cull) == f32::INFINITY {
+        return;
+    }
+    let mut stack = [(0u32, 0.0f32); STACK_SIZE];
+    let mut sp = 0usize;
+    let mut node = root;
+    'walk: loop {
+        if node.is_leaf() {
+            match leaf(node.left_first as usize, node.count as usize) {
+                ControlFlow::Break(()) => return,
+                ControlFlow::Continue(t) => cull = t * CULL_MARGIN,
             }
-            loop {
-                if sp == 0 {
-                    break 'walk;
+        } else {
+            let c = node.left_first as usize;
+            let (a, b) = (&nodes[c], &nodes[c + 1]);
+            let ta = entry(pre, a, cull);
+            let tb = entry(pre, b, cull);
+            let (near, far, tnear, tfar) = if ta <= tb {
+                (c, c + 1, ta, tb)
+            } else {
+                (c + 1, c, tb, ta)
+            };
+            if tnear < f32::INFINITY {
+                if tfar < f32::INFINITY {
+                    stack[sp] = (far as u32, tfar);
+                    sp += 1;
                 }
-                sp -= 1;
-                let (n, t) = stack[sp];
-                if t <= cull {
-                    node = &nodes[n as usize];
-                    continue 'walk;
-                }
+                node = &nodes[near];
+                continue 'walk;
+            }
+        }
+        loop {
+            if sp == 0 {
+                break 'walk;
+            }
+            sp -= 1;
+            let (n, t) = stack[sp];
+            if t <= cull {
+                node = &nodes[n as usize];
+                continue 'walk;
             }
         }
     }

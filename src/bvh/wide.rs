@@ -1,7 +1,8 @@
 //! The CPU's traversal layout: an 8-wide BVH collapsed from the binary one.
 //!
-//! The builder makes one tree, the binary [`Node`] array the GPU reads as it
-//! is (`shaders/trace_bvh.glsl`). [`collapse`] converts it once into
+//! The builder makes one binary [`Node`] tree, down to subtrees of at most
+//! [`GROUP`] triangles (the GPU reads its refinement, `Bvh::binary`, as it
+//! is: `shaders/trace_bvh.glsl`). [`collapse`] converts it once into
 //! [`WideNode`]s for the CPU, which slab-tests eight child boxes with one
 //! 8-lane test ([`crate::geometry::RayPrecomp::slab_lanes`], one 256-bit
 //! vector per operation where the build has AVX2) instead of two boxes per

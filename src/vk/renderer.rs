@@ -25,7 +25,7 @@ use super::pipeline::ComputePipeline;
 use super::shaders::{self, Variant};
 use super::{Buffer, Context, VkError};
 use crate::accum::Accumulator;
-use crate::bvh::{Bvh, Hit};
+use crate::bvh::{Binary, Hit};
 use crate::cpu::kernel::{Estimator, KernelParams, RayCounts};
 use crate::geometry::Ray;
 use crate::gpu_abi::*;
@@ -50,7 +50,9 @@ pub const MAX_BATCH: u32 = 256;
 pub struct GpuSeconds {
     pub context: f64,
     pub upload: f64,
-    /// Software BVH: uploading the CPU-built nodes. Ray query: building the
+    /// Software BVH: refining the CPU-built tree into the full binary one
+    /// (`Bvh::binary`, the first time a scene is uploaded) and uploading
+    /// it. Ray query: building the
     /// acceleration structures on the device (and compacting them).
     pub bvh_upload: f64,
     pub shader_compile: f64,
@@ -328,8 +330,8 @@ fn light_data(list: &LightList) -> LightData {
     }
 }
 
-fn bvh_tris(bvh: &Bvh) -> Vec<[f32; 9]> {
-    bvh.tris()
+fn bvh_tris(bvh: &Binary) -> Vec<[f32; 9]> {
+    bvh.tris
         .iter()
         .map(|[a, b, c]| [a.x, a.y, a.z, b.x, b.y, b.z, c.x, c.y, c.z])
         .collect()
@@ -507,17 +509,19 @@ impl VulkanRenderer {
                 storage(bytemuck::cast_slice(&ps.bvh.tri_order), "tri_order")?,
             );
         } else {
+            // The full binary tree (refined here from the build's, once per scene).
+            let binary = ps.bvh.binary();
             put(
                 binding::NODES,
-                storage(bytemuck::cast_slice(&ps.bvh.nodes), "bvh_nodes")?,
+                storage(bytemuck::cast_slice(&binary.nodes), "bvh_nodes")?,
             );
             put(
                 binding::BVH_TRIS,
-                storage(bytemuck::cast_slice(&bvh_tris(&ps.bvh)), "bvh_tris")?,
+                storage(bytemuck::cast_slice(&bvh_tris(binary)), "bvh_tris")?,
             );
             put(
                 binding::TRI_ORDER,
-                storage(bytemuck::cast_slice(&ps.bvh.tri_order), "tri_order")?,
+                storage(bytemuck::cast_slice(&binary.tri_order), "tri_order")?,
             );
         }
         let mut accel = None;
