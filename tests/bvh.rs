@@ -583,11 +583,10 @@ fn axis_aligned_grid_matches_brute_force() {
     assert!(check_against_brute(&axis_grid(3), 4000, 14) > 500);
 }
 
-#[test]
-fn depth_stays_bounded_on_pathological_input() {
-    // Exponentially spaced triangles: binned SAH peels off one triangle per
-    // level, which would make the tree ~n deep without the depth limit.
-    let tris: Vec<Tri> = (0..300)
+/// Exponentially spaced triangles: binned SAH peels off one triangle per
+/// level, which would make the tree ~n deep without the depth limit.
+fn exponential_tris() -> Vec<Tri> {
+    (0..300)
         .map(|k| {
             let x = 1.2f32.powi(k);
             [
@@ -596,7 +595,12 @@ fn depth_stays_bounded_on_pathological_input() {
                 Vec3::new(x, 0.0, 1.0),
             ]
         })
-        .collect();
+        .collect()
+}
+
+#[test]
+fn depth_stays_bounded_on_pathological_input() {
+    let tris = exponential_tris();
     let bvh = Bvh::build(&tris);
     let s = bvh.binary().stats();
     assert!(s.max_depth <= 60, "depth {}", s.max_depth);
@@ -646,16 +650,6 @@ fn refined_tree_is_the_full_build() {
         group: 1,
         ..BuildParams::default()
     };
-    let exponential: Vec<Tri> = (0..300)
-        .map(|k| {
-            let x = 1.2f32.powi(k);
-            [
-                Vec3::new(x, 0.0, 0.0),
-                Vec3::new(x * 1.01, 1.0, 0.0),
-                Vec3::new(x, 0.0, 1.0),
-            ]
-        })
-        .collect();
     let same = vec![[Vec3::ZERO, Vec3::X, Vec3::Y]; 40];
     let mut cases: Vec<(String, Vec<Tri>)> =
         [1, 2, 7, 8, 9, 15, 16, 17, 33, 500, 4095, 4096, 9000, 70_000]
@@ -664,7 +658,7 @@ fn refined_tree_is_the_full_build() {
             .collect();
     cases.push(("slivers".into(), slivers(2000, 31)));
     cases.push(("grid".into(), axis_grid(12)));
-    cases.push(("exponential".into(), exponential));
+    cases.push(("exponential".into(), exponential_tris()));
     cases.push(("coincident".into(), same));
     for m in ["Suzanne/glTF/Suzanne.gltf", "ToyCar/glTF/ToyCar.gltf"] {
         cases.push((m.into(), sample_model(m).1));
