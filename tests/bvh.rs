@@ -642,14 +642,13 @@ fn build_is_deterministic_across_thread_counts() {
 /// and id for id, the tree a build that splits every subtree (`group: 1`)
 /// makes: on soups of every size around the group size, the small-subtree
 /// size and the parallel threshold, on the depth-limited case, on
-/// coincident triangles and on sample models.
+/// coincident triangles and on sample models; with the default tunables,
+/// and with leaves of up to 32 triangles that the SAH prefers to splits
+/// (leaves larger than the builder's small-subtree size, which the build
+/// makes above its sorted sweep), and with leaves of at most 4.
 #[test]
 fn refined_tree_is_the_full_build() {
     use hemi::bvh::BuildParams;
-    let full = BuildParams {
-        group: 1,
-        ..BuildParams::default()
-    };
     let same = vec![[Vec3::ZERO, Vec3::X, Vec3::Y]; 40];
     let mut cases: Vec<(String, Vec<Tri>)> =
         [1, 2, 7, 8, 9, 15, 16, 17, 33, 500, 4095, 4096, 9000, 70_000]
@@ -663,8 +662,26 @@ fn refined_tree_is_the_full_build() {
     for m in ["Suzanne/glTF/Suzanne.gltf", "ToyCar/glTF/ToyCar.gltf"] {
         cases.push((m.into(), sample_model(m).1));
     }
-    for (name, tris) in &cases {
-        let built = Bvh::build(tris);
+    let big_leaves = BuildParams {
+        max_leaf: 32,
+        c_isect: 0.05,
+        ..BuildParams::default()
+    };
+    let small_leaves = BuildParams {
+        max_leaf: 4,
+        ..BuildParams::default()
+    };
+    let tunables = [BuildParams::default(), big_leaves, small_leaves];
+    for (params, (name, tris)) in tunables
+        .iter()
+        .flat_map(|p| cases.iter().map(move |c| (p, c)))
+    {
+        let name = format!("{name}, max_leaf {}", params.max_leaf);
+        let full = BuildParams {
+            group: 1,
+            ..*params
+        };
+        let built = Bvh::build_with(tris, params);
         let want = Bvh::build_with(tris, &full);
         let got = built.binary();
         assert_eq!(got.nodes, want.nodes, "{name}: nodes");
@@ -673,7 +690,9 @@ fn refined_tree_is_the_full_build() {
         // The built tree stops at subtrees of the group size, so it has
         // fewer nodes wherever a subtree of 2..=8 triangles was split.
         assert!(built.nodes.len() <= want.nodes.len(), "{name}");
-        if tris.len() >= 500 {
+        // (With the default tunables: with big leaves there is little to
+        // split, with leaves of 4 the group is 4.)
+        if tris.len() >= 500 && *params == BuildParams::default() {
             assert!(
                 built.nodes.len() * 2 < want.nodes.len(),
                 "{name}: {} vs {}",

@@ -275,7 +275,7 @@ pub(crate) fn build(
         };
     }
     let mut prims: Vec<PrimRef> = super::par_map_range(n, |i| prim_ref(corners(i)));
-    let mut ids: Vec<u32> = (0..n as u32).collect();
+    let mut ids: Vec<u32> = super::par_map_range(n, |i| i as u32);
     let bounds = Bounds::of_par(&prims);
     let part = Part {
         prims: &mut prims,
@@ -310,19 +310,27 @@ fn prim_ref(corners: [Vec3; 3]) -> PrimRef {
     }
 }
 
-/// The full tree of `nodes` over `tri_order`, a tree [`build`] made with `params`: every
-/// leaf of two or more triangles (a subtree the build stopped at, at most
-/// `params.group` triangles) split by the exact SAH sweep of
-/// [`build_small`], as [`build`] with `group: 1` would have split it.
-/// Every decision is the one that build makes (a subtree's sorted orders
-/// are its parent's, restricted; its depth is the same), and the nodes are
-/// laid out in the same order, so the output is that build's, node for
-/// node and id for id (`tests/bvh.rs`). `corners(id)` gives triangle `id`'s
-/// corners, as it did to [`build`].
+/// The full tree of `nodes` over `tri_order`, a tree [`build`] made with
+/// `params`: every leaf of 2 to [`SMALL`] triangles split by the exact SAH
+/// sweep of [`build_small`], as [`build`] with `group: 1` would have split
+/// it. Every decision is the one that build makes (a subtree's sorted
+/// orders are its parent's, restricted; its depth is the same), and the
+/// nodes are laid out in the same order, so the output is that build's,
+/// node for node and id for id (`tests/bvh.rs`). A leaf of more than
+/// `SMALL` triangles (`max_leaf` above `SMALL`) is one that build made too:
+/// only a subtree's sorted sweep stops at `group`, and such a leaf was
+/// decided above it, by the binned SAH.
+///
+/// `tris[pos]` holds the corners of triangle `tri_order[pos]`; each leaf's
+/// are permuted with its ids, so that on return they are those of the
+/// returned `tri_order[pos]`. Besides the coarse nodes it reads only each
+/// leaf's own corners, where its few boxes are made as it is split: no
+/// bounds array for the whole scene and nothing looked up by id (MetalRough's
+/// refinement 148 → 104 ms against that, BENCHMARKS.md "Since 4d8fb53").
 pub(crate) fn refine(
     nodes: &[Node],
     tri_order: &[u32],
-    corners: &(impl Fn(usize) -> [Vec3; 3] + Sync),
+    tris: &mut [[Vec3; 3]],
     params: &BuildParams,
 ) -> Built {
     let params = BuildParams {
@@ -336,15 +344,29 @@ pub(crate) fn refine(
         };
     }
     let mut ids = tri_order.to_vec();
-    let mut prims: Vec<PrimRef> = super::par_map(&ids, |&id| prim_ref(corners(id as usize)));
-    let part = Part {
-        prims: &mut prims,
+    let part = Leaves {
         ids: &mut ids,
+        tris,
     };
     let sub = refine_par(nodes, 0, part, 0, 0, &params);
     Built {
         nodes: flatten(sub),
         tri_order: ids,
+    }
+}
+
+/// What [`refine`] splits in step: the ids and the corners of a range of
+/// leaf positions.
+struct Leaves<'a> {
+    ids: &'a mut [u32],
+    tris: &'a mut [[Vec3; 3]],
+}
+
+impl<'a> Leaves<'a> {
+    fn split_at(self, mid: usize) -> (Leaves<'a>, Leaves<'a>) {
+        let (il, ir) = self.ids.split_at_mut(mid);
+        let (tl, tr) = self.tris.split_at_mut(mid);
+        (Leaves { ids: il, tris: tl }, Leaves { ids: ir, tris: tr })
     }
 }
 
@@ -354,13 +376,13 @@ pub(crate) fn refine(
 fn refine_par(
     coarse: &[Node],
     i: usize,
-    part: Part,
+    part: Leaves,
     first: u32,
     depth: u32,
     params: &BuildParams,
 ) -> Sub {
     let node = &coarse[i];
-    let n = part.len();
+    let n = part.ids.len();
     if n < PAR_THRESHOLD || node.is_leaf() {
         let mut local = Vec::with_capacity(2 * n - 1);
         local.push(PLACEHOLDER);
@@ -382,12 +404,12 @@ fn refine_par(
 }
 
 /// [`build_seq`] over the coarse subtree at `coarse[i]`: interior nodes
-/// copied in its depth-first order, leaves split by [`build_small`].
+/// copied in its depth-first order, leaves split by [`refine_leaf`].
 #[allow(clippy::too_many_arguments)]
 fn refine_seq(
     coarse: &[Node],
     i: usize,
-    mut part: Part,
+    part: Leaves,
     first: u32,
     depth: u32,
     params: &BuildParams,
@@ -396,16 +418,7 @@ fn refine_seq(
 ) {
     let node = coarse[i];
     if node.is_leaf() {
-        if part.len() < 2 {
-            out[slot] = node;
-        } else {
-            let geom = Box3 {
-                lo: Vec3A::from_array(node.min),
-                hi: Vec3A::from_array(node.max),
-            };
-            build_small(&mut part, first, geom, depth, params, out, slot);
-        }
-        return;
+        return refine_leaf(node, part, depth, params, out, slot);
     }
     let child = out.len();
     out.push(PLACEHOLDER);
@@ -417,6 +430,47 @@ fn refine_seq(
     refine_seq(coarse, c, l, first, depth + 1, params, out, child);
     let right = first + mid;
     refine_seq(coarse, c + 1, r, right, depth + 1, params, out, child + 1);
+}
+
+/// The coarse leaf `node` over `part` as the full build makes it, at
+/// `out[slot]`: [`build_small`] over boxes made here from its corners,
+/// whose permutation of the ids is then applied to the corners.
+fn refine_leaf(
+    node: Node,
+    part: Leaves,
+    depth: u32,
+    params: &BuildParams,
+    out: &mut Vec<Node>,
+    slot: usize,
+) {
+    let n = part.ids.len();
+    if !(2..=SMALL).contains(&n) {
+        out[slot] = node;
+        return;
+    }
+    let mut prims = [Box3::EMPTY; SMALL];
+    let mut ids = [0u32; SMALL];
+    let mut corners = [[Vec3::ZERO; 3]; SMALL];
+    for j in 0..n {
+        prims[j] = prim_ref(part.tris[j]);
+        ids[j] = part.ids[j];
+        corners[j] = part.tris[j];
+    }
+    let geom = Box3 {
+        lo: Vec3A::from_array(node.min),
+        hi: Vec3A::from_array(node.max),
+    };
+    let mut local = Part {
+        prims: &mut prims[..n],
+        ids: &mut ids[..n],
+    };
+    build_small(&mut local, node.left_first, geom, depth, params, out, slot);
+    // The ids are distinct, so each one's old slot names its corners.
+    for (j, &id) in ids[..n].iter().enumerate() {
+        let was = part.ids.iter().position(|&old| old == id);
+        part.tris[j] = corners[was.expect("refine_leaf: build_small permutes the ids")];
+    }
+    part.ids.copy_from_slice(&ids[..n]);
 }
 
 /// The first leaf position of the right child of the pair at `coarse[c]`.
@@ -463,10 +517,6 @@ fn flatten(sub: Sub) -> Vec<Node> {
             }
         }
     }
-    let mut out = vec![PLACEHOLDER; len];
-    for &(slot, n) in &pairs {
-        out[slot] = n;
-    }
     // Local index j >= 1 lands at base + j - 1.
     let remap = |n: Node, base: usize| {
         if n.is_leaf() {
@@ -478,32 +528,28 @@ fn flatten(sub: Sub) -> Vec<Node> {
             }
         }
     };
-    for s in &segs {
-        out[s.slot] = remap(s.nodes[0], s.base);
+    // Then the output as runs in address order: single nodes (the pairs,
+    // each Seq's root) and the Seq bodies, most of the nodes.
+    enum Run<'a> {
+        One(Node),
+        Body(&'a Seg),
     }
-    // The bodies are disjoint ranges: hand each its own slice, in address order.
-    segs.sort_by_key(|s| s.base);
-    let mut rest = &mut out[..];
-    let mut offset = 0;
-    let mut jobs = Vec::with_capacity(segs.len());
+    let mut runs: Vec<(usize, Run)> = pairs.iter().map(|&(slot, n)| (slot, Run::One(n))).collect();
     for s in &segs {
-        let (_, tail) = std::mem::take(&mut rest).split_at_mut(s.base - offset);
-        let (body, tail) = tail.split_at_mut(s.nodes.len() - 1);
-        offset = s.base + body.len();
-        rest = tail;
-        jobs.push((body, s));
-    }
-    let copy = |(body, s): (&mut [Node], &Seg)| {
-        for (o, &n) in body.iter_mut().zip(&s.nodes[1..]) {
-            *o = remap(n, s.base);
+        runs.push((s.slot, Run::One(remap(s.nodes[0], s.base))));
+        if s.nodes.len() > 1 {
+            runs.push((s.base, Run::Body(s)));
         }
-    };
-    if jobs.len() == 1 {
-        jobs.into_iter().for_each(copy);
-    } else {
-        jobs.into_par_iter().for_each(copy);
     }
-    out
+    runs.sort_unstable_by_key(|r| r.0);
+    let starts: Vec<usize> = runs.iter().map(|r| r.0).collect();
+    super::collect_runs(len, &starts, |r, j| match runs[r].1 {
+        Run::One(n) => {
+            debug_assert_eq!(j, 0, "flatten: the runs tile the output");
+            n
+        }
+        Run::Body(s) => remap(s.nodes[1 + j], s.base),
+    })
 }
 
 fn build_par(mut part: Part, first: u32, bounds: Bounds, depth: u32, params: &BuildParams) -> Sub {

@@ -68,6 +68,43 @@ pub(crate) fn par_map_range<U: Send>(n: usize, f: impl Fn(usize) -> U + Sync + S
     }
 }
 
+/// Items laid out as consecutive runs, run `r` starting at `starts[r]`
+/// (strictly ascending, from 0): `(0..n).map(|pos| f(r, pos − starts[r]))`
+/// for the run `r` holding `pos`, in parallel above [`PAR_MIN`] items (in
+/// order either way). Each task searches for its first position's run and
+/// steps on from there. Collecting such a layout as one indexed iterator
+/// writes (and so first touches) the output's pages on every thread, where
+/// filling a vector first and copying the runs in would fault them all in
+/// on one.
+pub(crate) fn collect_runs<U: Send>(
+    n: usize,
+    starts: &[usize],
+    f: impl Fn(usize, usize) -> U + Sync + Send,
+) -> Vec<U> {
+    debug_assert!(starts.first().is_none_or(|&s| s == 0));
+    debug_assert!(starts.windows(2).all(|w| w[0] < w[1]));
+    // `r`: the previous position's run (`usize::MAX` before the first).
+    let at = |r: &mut usize, pos: usize| {
+        if *r >= starts.len() || starts[*r] > pos {
+            *r = starts.partition_point(|&s| s <= pos) - 1;
+        }
+        while *r + 1 < starts.len() && starts[*r + 1] <= pos {
+            *r += 1;
+        }
+        f(*r, pos - starts[*r])
+    };
+    if n < PAR_MIN {
+        let mut r = usize::MAX;
+        (0..n).map(|pos| at(&mut r, pos)).collect()
+    } else {
+        (0..n)
+            .into_par_iter()
+            .with_min_len(PAR_MIN / 4)
+            .map_init(|| usize::MAX, at)
+            .collect()
+    }
+}
+
 /// A BVH over a triangle list, with the triangles' vertices copied in leaf order.
 #[derive(Clone, Debug)]
 pub struct Bvh {
@@ -184,23 +221,13 @@ impl Bvh {
 
     /// The full binary tree ([`Binary`]), refined from `nodes` the first
     /// time it is asked for. The triangles' corners come from the wide
-    /// tree's groups, which hold every leaf position of `tri_order` once.
+    /// tree's groups, which hold every leaf position of `tri_order` once
+    /// ([`Wide::corners_by_position`]).
     pub fn binary(&self) -> &Binary {
         self.binary.get_or_init(|| {
             let start = std::time::Instant::now();
-            let mut by_pos = vec![[Vec3::ZERO; 3]; self.tri_order.len()];
-            for g in &self.wide.tris {
-                for lane in 0..g.len as usize {
-                    by_pos[g.first as usize + lane] = g.corners(lane);
-                }
-            }
-            let mut pos_of = vec![0u32; self.tri_order.len()];
-            for (pos, &id) in self.tri_order.iter().enumerate() {
-                pos_of[id as usize] = pos as u32;
-            }
-            let corners = |id: usize| by_pos[pos_of[id] as usize];
-            let full = build::refine(&self.nodes, &self.tri_order, &corners, &self.params);
-            let tris = par_map(&full.tri_order, |&id| corners(id as usize));
+            let mut tris = self.wide.corners_by_position();
+            let full = build::refine(&self.nodes, &self.tri_order, &mut tris, &self.params);
             Binary {
                 nodes: full.nodes,
                 tri_order: full.tri_order,

@@ -32,6 +32,7 @@
 use super::flat::TriGroup;
 use super::node::Node;
 use glam::Vec3;
+use rayon::prelude::*;
 
 /// Children per wide node.
 pub const WIDTH: usize = 8;
@@ -52,6 +53,28 @@ pub type Tri8 = TriGroup<{ GROUP as usize }>;
 pub struct Wide {
     pub nodes: Vec<WideNode>,
     pub tris: Vec<Tri8>,
+}
+
+impl Wide {
+    /// The corners of every leaf position, in position order (`tri_order`'s,
+    /// which [`super::Bvh::binary`] starts from). The groups tile the
+    /// positions, each holding a run of consecutive ones, but they are laid
+    /// out in the tree's order; so they are sorted by their first position
+    /// and read as runs ([`super::collect_runs`]).
+    pub fn corners_by_position(&self) -> Vec<[Vec3; 3]> {
+        let mut order: Vec<u32> = (0..self.tris.len() as u32).collect();
+        let first = |g: &u32| self.tris[*g as usize].first;
+        if order.len() < super::PAR_MIN {
+            order.sort_unstable_by_key(first);
+        } else {
+            order.par_sort_unstable_by_key(first);
+        }
+        let starts: Vec<usize> = order.iter().map(|g| first(g) as usize).collect();
+        let n = self.tris.iter().map(|g| g.len as usize).sum();
+        super::collect_runs(n, &starts, |run, lane| {
+            self.tris[order[run] as usize].corners(lane)
+        })
+    }
 }
 
 /// Eight child boxes in SoA order (`lo[axis][lane]`) and what each child is.
