@@ -125,14 +125,15 @@ const BLOCK: i64 = 16;
 /// conservative: every texel a triangle can read is in it.
 struct TexelMeans<'a> {
     texture: &'a crate::scene::Texture,
-    blocks: std::cell::OnceCell<(usize, Vec<f64>)>,
+    /// A `OnceLock`, so that [`LightList::build`]'s threads share it.
+    blocks: std::sync::OnceLock<(usize, Vec<f64>)>,
 }
 
 impl<'a> TexelMeans<'a> {
     fn new(texture: &'a crate::scene::Texture) -> Self {
         TexelMeans {
             texture,
-            blocks: std::cell::OnceCell::new(),
+            blocks: std::sync::OnceLock::new(),
         }
     }
 
@@ -274,20 +275,27 @@ fn axis_runs(lo: f32, hi: f32, n: i64, mode: crate::scene::WrapMode) -> Vec<(i64
 
 impl LightList {
     pub fn build(scene: &Scene) -> LightList {
-        let mut lights = Vec::new();
         // Texture means are computed once per texture, not once per triangle.
-        let mut tex_mean: Vec<Option<Vec3>> = vec![None; scene.textures.len()];
+        let tex_mean: Vec<std::sync::OnceLock<Vec3>> = scene
+            .textures
+            .iter()
+            .map(|_| std::sync::OnceLock::new())
+            .collect();
+        let emissive: Vec<u32> = (0..scene.tri_material.len() as u32)
+            .filter(|&t| scene.materials[scene.tri_material[t as usize] as usize].is_emissive())
+            .collect();
         let footprints: Vec<TexelMeans> = scene.textures.iter().map(TexelMeans::new).collect();
-        for (t, &m) in scene.tri_material.iter().enumerate() {
-            let mat = &scene.materials[m as usize];
-            if !mat.is_emissive() {
-                continue;
-            }
+        // Each light on its own (a textured one sums the texels it can read:
+        // ToyCar's 88,837 took 49–69 ms on one thread), in triangle order
+        // whatever the thread count.
+        let light = |&t: &u32| {
+            let t = t as usize;
+            let mat = &scene.materials[scene.tri_material[t] as usize];
             let mut mean = Vec3::from(mat.emission);
             let mut lum_estimate = None;
             if let Some(tex) = &mat.emissive_texture {
                 let i = tex.texture as usize;
-                mean *= *tex_mean[i].get_or_insert_with(|| scene.textures[i].mean().truncate());
+                mean *= *tex_mean[i].get_or_init(|| scene.textures[i].mean().truncate());
                 let uvs = if tex.texcoord == 1 {
                     &scene.uv1
                 } else {
@@ -300,7 +308,7 @@ impl LightList {
             }
             let texture_lum = luminance(mean);
             if !(texture_lum > 0.0) {
-                continue;
+                return None;
             }
             // A textured emitter is weighted by the mean of every texel it can
             // read, so NEE rarely picks the black parts of an emissive texture,
@@ -315,10 +323,10 @@ impl LightList {
             let area = crate::scene::triangle_area(p0, p1, p2);
             let normal = crate::scene::triangle_normal(p0, p1, p2);
             if !(area > 0.0) || !area.is_finite() || normal == Vec3::ZERO {
-                continue;
+                return None;
             }
             let sides = if mat.double_sided { 2.0 } else { 1.0 };
-            lights.push(Light {
+            Some(Light {
                 tri: t as u32,
                 p0,
                 e1: p1 - p0,
@@ -330,8 +338,12 @@ impl LightList {
                 centroid: (p0 + p1 + p2) / 3.0,
                 power: std::f32::consts::PI * lum * area * sides,
                 slot: u32::MAX,
-            });
-        }
+            })
+        };
+        let lights: Vec<Light> = crate::bvh::par_map(&emissive, light)
+            .into_iter()
+            .flatten()
+            .collect();
         let power_dist = Distribution1D::new(&lights.iter().map(|l| l.power).collect::<Vec<_>>());
         let mut list = LightList {
             lights,

@@ -39,6 +39,9 @@ pub struct PreparedScene {
     /// Each triangle's rounding-error figures, for spawning rays off it.
     pub tri_errors: Vec<crate::geometry::TriErrors>,
     pub bvh_seconds: f64,
+    /// The rest of [`PreparedScene::new`]: the per-triangle normals and
+    /// error figures and the light list.
+    pub prepare_seconds: f64,
     /// [`crate::specialize::closed_around_camera`], computed the first time a
     /// render with a sky asks (it walks every edge).
     closed: std::sync::OnceLock<bool>,
@@ -52,6 +55,7 @@ impl PreparedScene {
         let start = Instant::now();
         let bvh = Bvh::build_indexed(&scene.positions, &scene.indices);
         let bvh_seconds = start.elapsed().as_secs_f64();
+        let start = Instant::now();
         let n = scene.triangle_count();
         let tri_normal = crate::bvh::par_map_range(n, |t| {
             let [a, b, c] = scene.triangle(t);
@@ -62,6 +66,7 @@ impl PreparedScene {
             crate::geometry::TriErrors::new(a, b, c)
         });
         let lights = LightList::build(&scene);
+        let prepare_seconds = start.elapsed().as_secs_f64();
         static NEXT_ID: AtomicU64 = AtomicU64::new(0);
         PreparedScene {
             scene,
@@ -70,6 +75,7 @@ impl PreparedScene {
             tri_normal,
             tri_errors,
             bvh_seconds,
+            prepare_seconds,
             closed: std::sync::OnceLock::new(),
             id: NEXT_ID.fetch_add(1, Ordering::Relaxed),
         }
@@ -246,6 +252,9 @@ impl Progress for NoProgress {
 pub struct Seconds {
     pub load: f64,
     pub bvh_build: f64,
+    /// What the kernels read besides the BVH, made with it: each
+    /// triangle's normal and rounding-error figures, and the light list.
+    pub prepare: f64,
     /// The `--estimator auto` pilot (0 for a named estimator); not in `render`.
     pub pilot: f64,
     pub render: f64,
@@ -616,6 +625,7 @@ fn report(
         seconds: Seconds {
             load: 0.0,
             bvh_build: ps.bvh_seconds,
+            prepare: ps.prepare_seconds,
             pilot: pilot.as_ref().map_or(0.0, |p| p.seconds),
             render: run.seconds,
             readback: run.gpu.as_ref().map_or(0.0, |g| g.seconds.readback),

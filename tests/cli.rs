@@ -49,7 +49,7 @@ fn renders_the_default_scene_to_every_format_with_a_json_report() {
     assert_eq!(j["rays"]["camera"].as_u64().unwrap(), 48 * 32 * 4);
     assert!(j["rays"]["per_second"].as_f64().unwrap() > 0.0);
     assert!(j["bvh"]["nodes"].as_u64().is_some());
-    for k in ["load", "bvh_build", "render"] {
+    for k in ["load", "bvh_build", "prepare", "render"] {
         assert!(j["seconds"][k].as_f64().is_some(), "seconds.{k}");
     }
     // Only the four images: no temp files left behind.

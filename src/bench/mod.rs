@@ -188,8 +188,9 @@ pub struct Run {
     pub spp: u32,
     /// Loading the scene (measured once per benchmark and repeated in every row).
     pub load_s: f64,
-    /// Acceleration structure build, plus a GPU's set-up (context, upload, shader compile,
-    /// pipeline): paid once per run. Mitsuba's build is inside its load.
+    /// Acceleration structure build and the per-triangle tables
+    /// (`seconds.prepare`), plus a GPU's set-up (context, upload, shader
+    /// compile, pipeline): paid once per run. Mitsuba's build is inside its load.
     pub build_s: f64,
     pub render_s: f64,
     pub readback_s: f64,
@@ -543,7 +544,7 @@ pub fn run(opts: &BenchOptions, log: &mut dyn FnMut(&str)) -> anyhow::Result<Ben
                 let img = acc.mean();
                 let readback_s = report.seconds.readback + t.elapsed().as_secs_f64();
                 let errors = error_metrics(&img, &reference);
-                let build_s = report.seconds.bvh_build + gpu_setup;
+                let build_s = report.seconds.bvh_build + report.seconds.prepare + gpu_setup;
                 runs.push(Run {
                     config: c.label(),
                     backend: c.backend.name().into(),
