@@ -367,6 +367,61 @@ fn instancing_repeats_meshes() {
     assert_eq!(s.triangle_count(), 125 * 12, "EXT_mesh_gpu_instancing");
 }
 
+/// Meshes that read the same accessors (as MetalRoughSpheres' 102 do) share
+/// one decoded copy of them; each keeps its own material and node
+/// transform, and a primitive that reads them in another mode (a strip over
+/// a fan's four indices) is decoded on its own.
+#[test]
+fn meshes_sharing_accessors_keep_their_materials_and_modes() {
+    let t = Tmp::new();
+    let quad = [
+        [0.0, 0.0, 0.0],
+        [1.0, 0.0, 0.0],
+        [1.0, 1.0, 0.0],
+        [0.0, 1.0, 0.0],
+    ];
+    let mut d = embedded_doc(&quad, &[0, 1, 2, 3]);
+    d["accessors"][1]["count"] = json!(3);
+    d["accessors"]
+        .as_array_mut()
+        .unwrap()
+        .push(json!({"bufferView": 1, "componentType": 5123, "count": 4, "type": "SCALAR"}));
+    let prim = |material: u32, indices: u32, mode: u32| json!({"attributes": {"POSITION": 0}, "indices": indices, "material": material, "mode": mode});
+    d["meshes"] = json!([
+        {"primitives": [prim(0, 1, 4)]},
+        {"primitives": [prim(1, 1, 4)]},
+        {"primitives": [prim(1, 2, 6)]},
+        {"primitives": [prim(1, 2, 5)]}
+    ]);
+    d["materials"] = json!([
+        {"pbrMetallicRoughness": {"baseColorFactor": [1, 0, 0, 1]}},
+        {"pbrMetallicRoughness": {"baseColorFactor": [0, 1, 0, 1]}}
+    ]);
+    d["nodes"] = json!([
+        {"mesh": 0},
+        {"mesh": 1, "translation": [0, 0, 5]},
+        {"mesh": 2, "translation": [0, 0, 9]},
+        {"mesh": 3, "translation": [0, 0, 9]}
+    ]);
+    d["scenes"] = json!([{"nodes": [0, 1, 2, 3]}]);
+    let s = t.load("shared.gltf", &d).unwrap();
+    assert_eq!(
+        s.triangle_count(),
+        6,
+        "two triangles, a fan and a strip of two"
+    );
+    let color = |tri: usize| s.materials[s.tri_material[tri] as usize].base_color;
+    assert_eq!(color(0)[..3], [1.0, 0.0, 0.0]);
+    assert_eq!(color(1)[..3], [0.0, 1.0, 0.0]);
+    assert_eq!(s.triangle(0)[2], glam::Vec3::new(1.0, 1.0, 0.0));
+    assert_eq!(s.triangle(1)[2], glam::Vec3::new(1.0, 1.0, 5.0));
+    // The fan's second triangle has the first vertex; the strip's, over the
+    // same accessors, has not.
+    let v0 = glam::Vec3::new(0.0, 0.0, 9.0);
+    assert!(s.triangle(3).contains(&v0), "{:?}", s.triangle(3));
+    assert!(!s.triangle(5).contains(&v0), "{:?}", s.triangle(5));
+}
+
 #[test]
 fn cameras_pick_and_select() {
     let rel = "Cameras/glTF/Cameras.gltf";

@@ -166,13 +166,32 @@ fn parse_glb(bytes: &[u8]) -> Result<(&[u8], Option<&[u8]>), SceneError> {
 
 /// A triangle primitive decoded in mesh-local space, shared by every node that uses it.
 struct LocalPrim {
+    geom: Rc<PrimGeom>,
+    material: Option<usize>,
+}
+
+/// A primitive's decoded vertices and triangles, shared by every primitive
+/// that reads the same accessors the same way ([`GeomKey`]).
+struct PrimGeom {
     positions: Vec<[f32; 3]>,
     uv0: Vec<[f32; 2]>,
     uv1: Vec<[f32; 2]>,
     colors: Vec<[f32; 4]>,
     tris: Vec<[u32; 3]>,
-    material: Option<usize>,
 }
+
+/// What a [`PrimGeom`] is decoded from: the mode and the accessors of
+/// POSITION, TEXCOORD_0, TEXCOORD_1, COLOR_0 and the indices. Meshes may
+/// share accessors (MetalRoughSpheres: 102 meshes over 5 position and 5
+/// index accessors), and then decode them once.
+type GeomKey = (
+    u32,
+    usize,
+    Option<usize>,
+    Option<usize>,
+    Option<usize>,
+    Option<usize>,
+);
 
 /// An accessor's components as read from the buffer, before normalisation.
 struct RawAccessor {
@@ -196,6 +215,7 @@ struct Loader<'a> {
     opts: &'a LoadOptions,
     buffers: Vec<Vec<u8>>,
     meshes: Vec<Option<Rc<Vec<LocalPrim>>>>,
+    geoms: std::collections::HashMap<GeomKey, Rc<PrimGeom>>,
     material_map: Vec<Option<u32>>,
     default_material: Option<u32>,
     texture_map: Vec<Option<u32>>,
@@ -226,6 +246,7 @@ impl<'a> Loader<'a> {
             opts,
             buffers: Vec::with_capacity(root.buffers.len()),
             meshes: (0..root.meshes.len()).map(|_| None).collect(),
+            geoms: std::collections::HashMap::new(),
             material_map: vec![None; root.materials.len()],
             default_material: None,
             texture_map: vec![None; root.textures.len()],
@@ -647,6 +668,20 @@ impl<'a> Loader<'a> {
             let attr = |s: Semantic| prim.attributes.get(&Checked::Valid(s)).map(|a| a.value());
             let pos = attr(Semantic::Positions)
                 .ok_or_else(|| gltf_err(format!("{ctx} has no POSITION attribute")))?;
+            let material = prim.material.map(|m| m.value());
+            let key = (
+                mode.as_gl_enum(),
+                pos,
+                attr(Semantic::TexCoords(0)),
+                attr(Semantic::TexCoords(1)),
+                attr(Semantic::Colors(0)),
+                prim.indices.map(|i| i.value()),
+            );
+            if let Some(geom) = self.geoms.get(&key) {
+                let geom = Rc::clone(geom);
+                prims.push(LocalPrim { geom, material });
+                continue;
+            }
             // Count the primitive against the limits before decoding it: a small
             // file can make many primitives read the same large accessor.
             let verts = self.accessor_count(pos);
@@ -726,14 +761,15 @@ impl<'a> Loader<'a> {
                 }
                 None => (0..n32).collect(),
             };
-            prims.push(LocalPrim {
+            let geom = Rc::new(PrimGeom {
                 positions,
                 uv0,
                 uv1,
                 colors,
                 tris: triangulate(mode, &indices),
-                material: prim.material.map(|m| m.value()),
             });
+            self.geoms.insert(key, Rc::clone(&geom));
+            prims.push(LocalPrim { geom, material });
         }
         let prims = Rc::new(prims);
         if let Some(slot) = self.meshes.get_mut(mi) {
@@ -748,32 +784,33 @@ impl<'a> Loader<'a> {
         // A mirroring transform turns counter-clockwise triangles clockwise.
         let flip = Mat3::from_mat4(world).determinant() < 0.0;
         for p in prims.iter() {
+            let (g, material) = (&*p.geom, p.material);
             self.reserve(crate::limits::SceneEstimate {
-                triangles: p.tris.len() as u64,
-                vertices: p.positions.len() as u64,
+                triangles: g.tris.len() as u64,
+                vertices: g.positions.len() as u64,
                 ..Default::default()
             })?;
-            let mat = self.material(p.material)?;
+            let mat = self.material(material)?;
             let base = self.scene.positions.len();
             let base32 = base
-                .checked_add(p.positions.len())
+                .checked_add(g.positions.len())
                 .and_then(|end| u32::try_from(end).ok())
                 .map(|_| base as u32)
                 .ok_or_else(|| gltf_err("the scene has more than 2^32 vertices"))?;
-            if self.scene.indices.len() + p.tris.len() > MAX_TRIANGLES {
+            if self.scene.indices.len() + g.tris.len() > MAX_TRIANGLES {
                 return Err(gltf_err(format!(
                     "the flattened scene has more than {MAX_TRIANGLES} triangles"
                 )));
             }
             self.scene.positions.extend(
-                p.positions
+                g.positions
                     .iter()
                     .map(|&q| world.transform_point3(Vec3::from(q)).to_array()),
             );
-            self.scene.uv0.extend_from_slice(&p.uv0);
-            self.scene.uv1.extend_from_slice(&p.uv1);
-            self.scene.colors.extend_from_slice(&p.colors);
-            self.scene.indices.extend(p.tris.iter().map(|&[a, b, c]| {
+            self.scene.uv0.extend_from_slice(&g.uv0);
+            self.scene.uv1.extend_from_slice(&g.uv1);
+            self.scene.colors.extend_from_slice(&g.colors);
+            self.scene.indices.extend(g.tris.iter().map(|&[a, b, c]| {
                 let (a, b, c) = (a + base32, b + base32, c + base32);
                 if flip {
                     [a, c, b]
@@ -783,7 +820,7 @@ impl<'a> Loader<'a> {
             }));
             self.scene
                 .tri_material
-                .extend(std::iter::repeat_n(mat, p.tris.len()));
+                .extend(std::iter::repeat_n(mat, g.tris.len()));
         }
         Ok(())
     }
