@@ -389,12 +389,10 @@ fn refine_par(
         refine_seq(coarse, i, part, first, depth, params, &mut local, 0);
         return Sub::Seq(local);
     }
-    let c = node.left_first as usize;
-    let mid = right_first(coarse, c) - first;
-    let (l, r) = part.split_at(mid as usize);
+    let (c, right_first, (l, r)) = children(coarse, node, part, first);
     let (left, right) = rayon::join(
         || refine_par(coarse, c, l, first, depth + 1, params),
-        || refine_par(coarse, c + 1, r, first + mid, depth + 1, params),
+        || refine_par(coarse, c + 1, r, right_first, depth + 1, params),
     );
     Sub::Par {
         bounds: node.bounds(),
@@ -424,12 +422,18 @@ fn refine_seq(
     out.push(PLACEHOLDER);
     out.push(PLACEHOLDER);
     out[slot] = Node::interior(&node.bounds(), child as u32);
-    let c = node.left_first as usize;
-    let mid = right_first(coarse, c) - first;
-    let (l, r) = part.split_at(mid as usize);
+    let (c, right_first, (l, r)) = children(coarse, &node, part, first);
     refine_seq(coarse, c, l, first, depth + 1, params, out, child);
-    let right = first + mid;
-    refine_seq(coarse, c + 1, r, right, depth + 1, params, out, child + 1);
+    refine_seq(
+        coarse,
+        c + 1,
+        r,
+        right_first,
+        depth + 1,
+        params,
+        out,
+        child + 1,
+    );
 }
 
 /// The coarse leaf `node` over `part` as the full build makes it, at
@@ -473,13 +477,26 @@ fn refine_leaf(
     part.ids.copy_from_slice(&ids[..n]);
 }
 
-/// The first leaf position of the right child of the pair at `coarse[c]`.
-fn right_first(coarse: &[Node], c: usize) -> u32 {
+/// The child pair of the coarse interior node `node` over `part`, whose
+/// first leaf position is `first`: the pair's index, the right child's
+/// first leaf position (its leftmost leaf's), and `part` split there.
+fn children<'a>(
+    coarse: &[Node],
+    node: &Node,
+    part: Leaves<'a>,
+    first: u32,
+) -> (usize, u32, (Leaves<'a>, Leaves<'a>)) {
+    let c = node.left_first as usize;
     let mut n = &coarse[c + 1];
     while !n.is_leaf() {
         n = &coarse[n.left_first as usize];
     }
-    n.left_first
+    let right_first = n.left_first;
+    (
+        c,
+        right_first,
+        part.split_at((right_first - first) as usize),
+    )
 }
 
 /// Lays out the subtrees: root at 0, each `Par` node's children as a pair
