@@ -16,7 +16,7 @@
 
 mod common;
 
-use common::{pixel_z_min_p, prepared};
+use common::{hemi_with, pixel_z_min_p, prepared, stderr};
 use hemi::accum::Accumulator;
 use hemi::cpu::kernel::{trace_path, Estimator, KernelParams, RayCounts};
 use hemi::gpu_abi::{self, CONFORMANCE_RANDOMS, CONFORMANCE_STRIDE};
@@ -884,4 +884,58 @@ fn ray_batches_match_the_cpu_traversal() {
             true,
         );
     });
+}
+
+/// A driver may make a pipeline's machine code at its first dispatch rather
+/// than at its creation: lavapipe does, 5 s for the path kernel on this
+/// machine when its shader cache is cold. The renderer pays that in its
+/// set-up (`gpu.seconds.pipeline`), with one empty dispatch, so a time limit
+/// holds. Before, the first dispatch of 1 spp took it all: with a 0.5-s
+/// budget a cold render ran 5 s and stopped at 1 spp. Mesa's cache is turned
+/// off for the run, so every run is a cold one.
+#[test]
+fn a_time_limit_holds_when_the_driver_compiles_at_the_first_dispatch() {
+    let test = "a_time_limit_holds_when_the_driver_compiles_at_the_first_dispatch";
+    if context(test, false).is_none() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("cold.pfm");
+    let limit = 0.5;
+    let o = hemi_with(
+        &[
+            "render",
+            "--backend",
+            "vulkan",
+            "--accel",
+            "bvh",
+            "--width",
+            "64",
+            "--height",
+            "64",
+            "--spp",
+            "1000000",
+            "--time-limit",
+            &limit.to_string(),
+            "--json",
+            "-o",
+            out.to_str().unwrap(),
+        ],
+        &[("MESA_SHADER_CACHE_DISABLE", "true")],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let render = j["seconds"]["render"].as_f64().unwrap();
+    let pipeline = j["gpu"]["seconds"]["pipeline"].as_f64().unwrap();
+    println!(
+        "{test}: render {render:.3} s, {} spp; pipeline {pipeline:.3} s",
+        j["spp"]
+    );
+    assert_eq!(j["stop_reason"], "time_limit");
+    // Dispatches aim at 0.05 s; one second of slack covers a loaded machine
+    // and stays well under the cold compile the render used to include.
+    assert!(
+        render < limit + 1.0,
+        "rendered {render} s against a {limit}-s budget (pipeline {pipeline} s)"
+    );
 }

@@ -585,6 +585,21 @@ impl VulkanRenderer {
                 .pipeline(Variant::PATHTRACE, self.accel.is_some(), &constants)?;
         self.times.shader_compile += compile;
         self.times.pipeline += create;
+        // Some drivers make a pipeline's machine code at its first dispatch,
+        // not at its creation: lavapipe (llvmpipe's JIT) spent 5.3 s there on
+        // the Cornell box's kernel with a cold shader cache, which the render
+        // time then showed and a `--time-limit` overran by. One empty dispatch
+        // (the image is 0×0, so every invocation returns at its bounds check)
+        // makes that happen here, in the set-up's `pipeline` time.
+        let t = Instant::now();
+        let accum = Buffer::readback(&self.ctx, 32, "warm-up accum")?;
+        self.run(
+            &p,
+            &GpuParams::default(),
+            &[(binding::ACCUM, &accum)],
+            [1, 1, 1],
+        )?;
+        self.times.pipeline += t.elapsed().as_secs_f64();
         self.pipeline = Some((spec, p));
         Ok(())
     }
