@@ -134,7 +134,8 @@ impl PipelineCache {
     }
 
     /// The SPIR-V of `entry_file`, with the seconds spent compiling it now
-    /// (0 when it was cached).
+    /// (0 when this renderer had it; the time to read it when it came from
+    /// the disk cache of [`shaders::compile_cached`]).
     fn spirv(
         &self,
         entry_file: &'static str,
@@ -145,11 +146,12 @@ impl PipelineCache {
             return Ok((words.clone(), 0.0));
         }
         let t = Instant::now();
-        let words = Arc::new(shaders::compile(&Variant {
+        let (words, _) = shaders::compile_cached(&Variant {
             entry_file,
             float64: self.ctx.float64,
             ray_query,
-        })?);
+        })?;
+        let words = Arc::new(words);
         map.insert((entry_file, ray_query), words.clone());
         Ok((words, t.elapsed().as_secs_f64()))
     }
