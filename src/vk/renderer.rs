@@ -592,16 +592,14 @@ impl VulkanRenderer {
         // the Cornell box's kernel with a cold shader cache, which the render
         // time then showed and a `--time-limit` overran by. One empty dispatch
         // (the image is 0×0, so every invocation returns at its bounds check)
-        // makes that happen here, in the set-up's `pipeline` time.
-        let t = Instant::now();
-        let accum = Buffer::readback(&self.ctx, 32, "warm-up accum")?;
-        self.run(
-            &p,
-            &GpuParams::default(),
-            &[(binding::ACCUM, &accum)],
-            [1, 1, 1],
-        )?;
-        self.times.pipeline += t.elapsed().as_secs_f64();
+        // makes that happen here, in the set-up's `pipeline` time. A pipeline
+        // from the cache (`create` is 0) had its dispatch when it was made.
+        if create > 0.0 {
+            let t = Instant::now();
+            let outputs = [(binding::ACCUM, &self.placeholder)];
+            self.run(&p, &GpuParams::default(), &outputs, [1, 1, 1])?;
+            self.times.pipeline += t.elapsed().as_secs_f64();
+        }
         self.pipeline = Some((spec, p));
         Ok(())
     }
