@@ -471,8 +471,10 @@ fn sobol_sampler_is_unbiased_and_beats_independent_samples_at_equal_spp() {
 /// whose last groups across pixels have 4 lanes, and 21×21 a corner tile
 /// of 5×5, whose last pixel runs one path at a time (and sees the box,
 /// which the corners of 23×13 do not). The
-/// scenes cover NEE with the light CDF, MIS with the contribution pick, both
-/// samplers, textures with a sky, and a depth limit.
+/// scenes cover NEE with the light CDF, the uniform and the contribution
+/// pick, MIS, both samplers, textures with a sky, and a depth limit; the
+/// untextured scenes without MIS run the structure-of-arrays lane loop
+/// (`cpu::soa`), the others `cpu::packet`'s.
 #[test]
 fn eight_lane_tiles_equal_the_one_path_kernel() {
     use hemi::render::Backend;
@@ -508,6 +510,24 @@ fn eight_lane_tiles_equal_the_one_path_kernel() {
                 estimator: Estimator::Mis.into(),
                 light_pick: LightPick::Contribution,
                 ..settings(23, 13, 13, 5)
+            },
+        ),
+        (
+            "multi-light, NEE, uniform pick",
+            builtin::cornell_multilight(),
+            RenderSettings {
+                estimator: Estimator::Nee.into(),
+                light_pick: LightPick::Uniform,
+                ..settings(23, 13, 13, 8)
+            },
+        ),
+        (
+            "furnace, NEE, contribution pick",
+            builtin::furnace(0.5, 1.0),
+            RenderSettings {
+                estimator: Estimator::Nee.into(),
+                light_pick: LightPick::Contribution,
+                ..settings(21, 21, 11, 9)
             },
         ),
         (

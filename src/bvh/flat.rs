@@ -475,7 +475,7 @@ fn lanes_of(mut mask: u32) -> impl Iterator<Item = usize> {
 /// brings 512-bit instructions into the loop, and on this machine they slow
 /// every vector instruction around them: −10 to −20 %, measured.)
 #[inline(always)]
-pub(super) fn bit_mask<const N: usize>(flags: [bool; N]) -> u32 {
+pub(crate) fn bit_mask<const N: usize>(flags: [bool; N]) -> u32 {
     const GATHER: u64 = 0x0102_0408_1020_4080;
     // Every caller has eight lanes: the groups, the wide nodes, the boxes.
     const { assert!(N == 8) };

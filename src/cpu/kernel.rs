@@ -74,7 +74,7 @@ pub struct KernelParams {
 
 /// Whether compiled-skip mask `s` holds `k` (a constant in each monomorphised kernel).
 #[inline(always)]
-const fn skips(s: u32, k: Skip) -> bool {
+pub(crate) const fn skips(s: u32, k: Skip) -> bool {
     s & k.bit() != 0
 }
 
@@ -304,12 +304,12 @@ pub(crate) fn finish_path<const S: u32>(
 /// The per-render choices of the path loop, fixed before its first sample.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct PathFlags {
-    nee: bool,
-    mis: bool,
-    hit_emission: bool,
-    zero_throughput: bool,
+    pub(crate) nee: bool,
+    pub(crate) mis: bool,
+    pub(crate) hit_emission: bool,
+    pub(crate) zero_throughput: bool,
     /// With NEE alone and no sky, a hit after the last vertex adds nothing.
-    last_useful: bool,
+    pub(crate) last_useful: bool,
 }
 
 impl PathFlags {
@@ -367,6 +367,35 @@ impl Path {
     }
 }
 
+impl Path {
+    /// A path between vertices `bounce` and `bounce + 1`, the state the
+    /// structure-of-arrays lane loop (`cpu::soa`) keeps, to be finished by
+    /// [`finish_path`].
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    pub(crate) fn resume(
+        ray: Ray,
+        beta: Vec3,
+        radiance: Vec3,
+        bounce: u32,
+        from_tri: u32,
+        from_p: Vec3,
+        pdf_bounce: f32,
+        u: VertexSamples,
+    ) -> Path {
+        Path {
+            ray,
+            beta,
+            radiance,
+            bounce,
+            from_tri,
+            from_p,
+            pdf_bounce,
+            u,
+        }
+    }
+}
+
 /// Where a path met a surface and goes on from, between [`at_hit`] and [`leave`].
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct Vertex {
@@ -392,14 +421,7 @@ pub(crate) fn at_hit<const S: u32>(
 ) -> Option<Vertex> {
     let ray = &path.ray;
     let Some(hit) = hit else {
-        if let Some(sky) = p.sky.filter(|_| !skips(S, Skip::Sky)) {
-            path.radiance += path.beta * sky;
-        }
-        if let Some(enc) = &ps.scene.enclosure {
-            if (path.bounce > 0 || enc.contains(ray.origin)) && enc.is_leak(ray.origin, ray.dir) {
-                counts.leaks += 1;
-            }
-        }
+        path.radiance += escape::<S>(ps, p, path.bounce, ray, path.beta, counts);
         return None;
     };
     if hit.tri == path.from_tri {
@@ -438,6 +460,28 @@ pub(crate) fn at_hit<const S: u32>(
         n,
         albedo: s.albedo,
     })
+}
+
+/// What a ray that hit nothing adds, `β·sky` (zero without a sky), after
+/// `bounce` vertices; counts it if it left the scene's enclosure.
+#[inline(always)]
+pub(crate) fn escape<const S: u32>(
+    ps: &PreparedScene,
+    p: &KernelParams,
+    bounce: u32,
+    ray: &Ray,
+    beta: Vec3,
+    counts: &mut RayCounts,
+) -> Vec3 {
+    if let Some(enc) = &ps.scene.enclosure {
+        if (bounce > 0 || enc.contains(ray.origin)) && enc.is_leak(ray.origin, ray.dir) {
+            counts.leaks += 1;
+        }
+    }
+    match p.sky.filter(|_| !skips(S, Skip::Sky)) {
+        Some(sky) => beta * sky,
+        None => Vec3::ZERO,
+    }
 }
 
 /// The second half of a path vertex: direct light by NEE, then the cosine
@@ -524,16 +568,25 @@ pub fn emitter_hit_weight<const S: u32>(
     let d2 = (light_p - from_p).length_squared();
     power_heuristic(
         pdf_bounce,
-        light_pdf_solid_angle(pick_pmf, d2, light, cos_l),
+        light_pdf_solid_angle(pick_pmf, d2, light.area, cos_l),
     )
 }
 
 /// The solid-angle pdf with which [`sample_direct`] draws a point of `light`
-/// at squared distance `d2` seen at `cos_l`: `pick pmf · d²/(A·cosθ_light)`.
-/// Both sides of an MIS weight take it from here, so they agree.
+/// (area `area`) at squared distance `d2` seen at `cos_l`: `pick pmf ·
+/// d²/(A·cosθ_light)`. Both sides of an MIS weight take it from here, so
+/// they agree.
 #[inline(always)]
-fn light_pdf_solid_angle(pick_pmf: f32, d2: f32, light: &Light, cos_l: f32) -> f32 {
-    pick_pmf * d2 / (light.area * cos_l)
+pub(crate) fn light_pdf_solid_angle(pick_pmf: f32, d2: f32, area: f32, cos_l: f32) -> f32 {
+    pick_pmf * d2 / (area * cos_l)
+}
+
+/// The direct radiance of one light sample: `f·Le·cosθ·w/pdf`, the
+/// Lambertian `f = albedo/π`, the sample's MIS weight `w` (1 without MIS)
+/// and its solid-angle pdf.
+#[inline(always)]
+pub(crate) fn direct_radiance(albedo: Vec3, le: Vec3, cos_s: f32, weight: f32, pdf: f32) -> Vec3 {
+    albedo * FRAC_1_PI * le * (cos_s * weight / pdf)
 }
 
 /// The shadow ray from `origin` to the point at barycentrics `b` of `light`,
@@ -634,11 +687,11 @@ pub fn sample_direct<const S: u32>(
     if !(facing && leaves) {
         return Vec3::ZERO;
     }
-    let pdf_solid_angle = light_pdf_solid_angle(pick_pmf, d2, light, cos_l);
+    let pdf_solid_angle = light_pdf_solid_angle(pick_pmf, d2, light.area, cos_l);
     let weight = if p.estimator == Estimator::Mis {
         power_heuristic(pdf_solid_angle, cosine_hemisphere_pdf(cos_s))
     } else {
         1.0
     };
-    albedo * FRAC_1_PI * le * (cos_s * weight / pdf_solid_angle)
+    direct_radiance(albedo, le, cos_s, weight, pdf_solid_angle)
 }

@@ -5,3 +5,4 @@
 pub mod kernel;
 mod packet;
 pub mod render;
+mod soa;

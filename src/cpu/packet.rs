@@ -19,7 +19,9 @@
 //! time, each drawing only its own values), and
 //! before the rays, which do not need them, so that their multiply chains
 //! overlap the tests. `BENCHMARKS.md` ("Since 7dde3f6", "Since 8f04b4f",
-//! "Since fbe3372") has the gains and the variants that lost.
+//! "Since fbe3372") has the gains and the variants that lost. For kernels
+//! without textures, vertex colours or MIS, the lanes' arithmetic runs in
+//! structure-of-arrays form instead ([`super::soa`], "Since 02c5c6e").
 
 use super::kernel::{
     at_hit, camera_ray_jittered, finish_path, leave, trace_path_rng, KernelParams, Path, PathFlags,
@@ -40,7 +42,7 @@ pub(super) const LANES: usize = LANES8;
 /// a Cornell render's eight-lane draws served one or two paths, and one
 /// path's draw costs about a third of eight (`BENCHMARKS.md`, "Since
 /// fbe3372": +2.2–2.7 % with 2 or 3, +0.5–1.6 % with 1, +0.1–0.9 % with 4).
-const TAIL: usize = 2;
+pub(super) const TAIL: usize = 2;
 
 /// The fewest paths a lane group runs (a tile's last few pixels run one at a time).
 const MIN_LIVE: usize = 4;
@@ -83,7 +85,7 @@ pub(super) fn render_tile<const S: u32>(
             // The lane draws read `rng`'s pixel and seeds, not its sample index.
             let keys = LaneKeys::one_pixel(&rng, std::array::from_fn(|l| s0 + l as u32));
             let xy = [(x, y); LANES];
-            let done = run_lanes::<S>(ps, params, &flags, &keys, &xy, LANES, &mut result);
+            let done = lanes::<S>(ps, params, &flags, &keys, &xy, LANES, &mut result);
             for l in 0..LANES {
                 result.add(i as usize, done[l].into());
             }
@@ -108,13 +110,31 @@ pub(super) fn render_tile<const S: u32>(
             // Lanes past `live` draw values, for pixels past the tile, that
             // nobody reads.
             let keys = LaneKeys::pixels(xy.map(pixel_of), s, params.seed, params.sampler);
-            let done = run_lanes::<S>(ps, params, &flags, &keys, &xy, live, &mut result);
+            let done = lanes::<S>(ps, params, &flags, &keys, &xy, live, &mut result);
             for l in 0..live {
                 result.add(i0 as usize + l, done[l].into());
             }
         }
     }
     result
+}
+
+/// [`run_lanes`], or its structure-of-arrays form ([`super::soa`]) where that applies.
+#[inline(always)]
+fn lanes<const S: u32>(
+    ps: &PreparedScene,
+    params: &KernelParams,
+    flags: &PathFlags,
+    keys: &LaneKeys,
+    xy: &[(u32, u32); LANES],
+    live: usize,
+    result: &mut TileResult,
+) -> [[f32; 3]; LANES] {
+    if super::soa::applies::<S>(flags) {
+        super::soa::run_lanes::<S>(ps, params, flags, keys, xy, live, &mut result.rays)
+    } else {
+        run_lanes::<S>(ps, params, flags, keys, xy, live, result)
+    }
 }
 
 /// The radiance of the first `live` paths of `keys` (lane `l` through pixel

@@ -367,14 +367,31 @@ pub fn error_scale(p0: Vec3, p1: Vec3, p2: Vec3) -> f32 {
 /// as the offset; a triangle too small to hold it gives its centroid.
 #[inline]
 pub fn spawn_point(p0: Vec3, p1: Vec3, p2: Vec3, b1: f32, b2: f32, e: &TriErrors) -> Vec3 {
-    let d = gamma(OFFSET_GAMMA_N) * e.scale;
-    let floor = e.inv_height.map(|ih| d * ih);
-    let b0 = 1.0 - b1 - b2;
-    if b0 >= floor[0] && b1 >= floor[1] && b2 >= floor[2] && floor[0] + floor[1] + floor[2] < 0.75 {
+    if !spawn_needs_inset(b1, b2, e) {
         return surface_point(p0, p1, p2, b1, b2);
     }
+    let (b0, floor) = inset_floors(b1, b2, e);
     let (b1, b2) = inset_barycentrics([b0, b1, b2], floor);
     surface_point(p0, p1, p2, b1, b2)
+}
+
+/// Whether [`spawn_point`] moves the point at barycentrics `(b1, b2)`
+/// (else it is [`surface_point`]'s): branch-free, for the lane loops that
+/// compute the common case for eight points at once.
+#[inline(always)]
+pub fn spawn_needs_inset(b1: f32, b2: f32, e: &TriErrors) -> bool {
+    let (b0, floor) = inset_floors(b1, b2, e);
+    !((b0 >= floor[0])
+        & (b1 >= floor[1])
+        & (b2 >= floor[2])
+        & (floor[0] + floor[1] + floor[2] < 0.75))
+}
+
+/// `b0` and the least barycentrics [`spawn_point`] keeps.
+#[inline(always)]
+fn inset_floors(b1: f32, b2: f32, e: &TriErrors) -> (f32, [f32; 3]) {
+    let d = gamma(OFFSET_GAMMA_N) * e.scale;
+    (1.0 - b1 - b2, e.inv_height.map(|ih| d * ih))
 }
 
 /// Barycentrics `b` moved into `bᵢ ≥ floorᵢ` (keeping their sum 1), or the

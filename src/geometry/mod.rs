@@ -5,8 +5,8 @@ pub mod intersect;
 
 pub use intersect::{
     coord_scale, error_scale, gamma, intersect_triangle, next_float_down, next_float_up,
-    offset_ray_origin, shadow_ray_to, spawn_point, surface_point, RayPrecomp, TriErrors, TriHit,
-    OFFSET_GAMMA_N, SHADOW_END_SCALE,
+    offset_ray_origin, shadow_ray_to, spawn_needs_inset, spawn_point, surface_point, RayPrecomp,
+    TriErrors, TriHit, OFFSET_GAMMA_N, SHADOW_END_SCALE,
 };
 
 use glam::Vec3;
