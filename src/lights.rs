@@ -564,8 +564,16 @@ impl LightList {
     pub fn sample_point(&self, i: usize, u: f32, v: f32) -> (Vec3, Vec2) {
         let l = &self.lights[i];
         let b = crate::sampling::uniform_triangle(u, v);
-        (l.p0 + b.x * l.e1 + b.y * l.e2, b)
+        (light_point(l.p0, l.e1, l.e2, b), b)
     }
+}
+
+/// The point at barycentrics `b` of the light triangle with corner `p0` and
+/// edges `e1`, `e2`: [`LightList::sample_point`]'s, and the CPU lane
+/// loop's, which holds the lights' fields in arrays.
+#[inline(always)]
+pub fn light_point(p0: Vec3, e1: Vec3, e2: Vec3, b: Vec2) -> Vec3 {
+    p0 + b.x * e1 + b.y * e2
 }
 
 #[cfg(test)]

@@ -138,9 +138,9 @@ impl RayCounts {
 }
 
 /// Surface attributes at a hit.
-struct Shading {
-    albedo: Vec3,
-    emission: Vec3,
+pub(crate) struct Shading {
+    pub(crate) albedo: Vec3,
+    pub(crate) emission: Vec3,
 }
 
 #[inline]
@@ -151,7 +151,7 @@ fn interpolate2(a: [f32; 2], b: [f32; 2], c: [f32; 2], b1: f32, b2: f32) -> Vec2
 /// Base colour × texture × vertex colour, and emission × emissive texture, at
 /// barycentrics `(b1, b2)` of triangle `tri`.
 #[inline]
-fn shade<const S: u32>(
+pub(crate) fn shade<const S: u32>(
     ps: &PreparedScene,
     tri: usize,
     b1: f32,
@@ -365,9 +365,7 @@ impl Path {
             u,
         }
     }
-}
 
-impl Path {
     /// A path between vertices `bounce` and `bounce + 1`, the state the
     /// structure-of-arrays lane loop (`cpu::soa`) keeps, to be finished by
     /// [`finish_path`].
@@ -602,15 +600,28 @@ pub fn shadow_ray_to_light(
     origin: Vec3,
     wi: Vec3,
 ) -> (Ray, Vec3) {
-    let ln = if light.normal.dot(wi) < 0.0 {
-        light.normal
-    } else {
-        -light.normal
-    };
+    let ln = light_side(light.normal, wi);
     let errors = &ps.tri_errors[light.tri as usize];
-    let (l1, l2) = (light.p0 + light.e1, light.p0 + light.e2);
-    let end_p = spawn_point(light.p0, l1, l2, b.x, b.y, errors);
+    let [l0, l1, l2] = light_corners(light.p0, light.e1, light.e2);
+    let end_p = spawn_point(l0, l1, l2, b.x, b.y, errors);
     (shadow_ray_to(origin, end_p, errors.scale, ln), ln)
+}
+
+/// A light's unit normal `normal` on the side that faces the shading point
+/// it is seen from in direction `wi`.
+#[inline(always)]
+pub(crate) fn light_side(normal: Vec3, wi: Vec3) -> Vec3 {
+    if normal.dot(wi) < 0.0 {
+        normal
+    } else {
+        -normal
+    }
+}
+
+/// The corners of the light triangle with corner `p0` and edges `e1`, `e2`.
+#[inline(always)]
+pub(crate) fn light_corners(p0: Vec3, e1: Vec3, e2: Vec3) -> [Vec3; 3] {
+    [p0, p0 + e1, p0 + e2]
 }
 
 /// Next-event estimation at a surface point `hit_p` of triangle `tri` (ray

@@ -21,14 +21,15 @@
 //! The GPU has no twin of this: each GLSL invocation is one lane.
 
 use super::kernel::{
-    direct_radiance, escape, finish_path, light_pdf_solid_angle, skips, KernelParams, Path,
-    PathFlags, RayCounts, RR_START_BOUNCE,
+    direct_radiance, escape, finish_path, light_corners, light_pdf_solid_angle, light_side, shade,
+    skips, KernelParams, Path, PathFlags, RayCounts, RR_START_BOUNCE,
 };
 use super::packet::LANES;
 use crate::bvh::flat::bit_mask;
 use crate::geometry::{
     offset_ray_origin, shadow_ray_to, spawn_needs_inset, spawn_point, surface_point, Ray, TriErrors,
 };
+use crate::lights::light_point;
 use crate::render::PreparedScene;
 use crate::sampling::rng::{pixel_and_first_vertex_lanes, vertex_lanes, LaneKeys};
 use crate::sampling::{
@@ -296,15 +297,11 @@ fn vertex<const S: u32>(
         h.p2.set(l, p2);
         h.ng.set(l, ps.tri_normal[tri]);
         h.errors.set(l, &ps.tri_errors[tri]);
+        // The emission whether or not it is seen: the side is tested below.
+        let s = shade::<S>(ps, tri, hit.b1, hit.b2, !last, true);
+        h.albedo.set(l, s.albedo);
+        h.emission.set(l, s.emission);
         let mat = &scene.materials[scene.tri_material[tri] as usize];
-        // `shade`'s albedo without textures or vertex colours.
-        let albedo = if last {
-            Vec3::ZERO
-        } else {
-            Vec3::from_slice(&mat.base_color[..3]).clamp(Vec3::ZERO, Vec3::ONE)
-        };
-        h.albedo.set(l, albedo);
-        h.emission.set(l, Vec3::from(mat.emission));
         h.double_sided[l] = mat.double_sided;
     }
 
@@ -401,7 +398,6 @@ fn direct<const S: u32>(
     paths: &mut Paths,
     counts: &mut RayCounts,
 ) {
-    let scene = &ps.scene;
     let lights = &ps.lights;
     let cull = params.spec.has(Skip::ShadowCull);
     ls.picked = [false; LANES];
@@ -424,11 +420,9 @@ fn direct<const S: u32>(
         ls.area[i] = light.area;
         ls.double_sided[i] = light.double_sided;
         let tri = light.tri as usize;
-        // `shade`'s emission without textures.
-        ls.le.set(
-            i,
-            Vec3::from(scene.materials[scene.tri_material[tri] as usize].emission),
-        );
+        // Without textures (`applies`) the emission does not depend on the point.
+        let le = shade::<S>(ps, tri, 0.0, 0.0, false, true).emission;
+        ls.le.set(i, le);
         ls.errors.set(i, &ps.tri_errors[tri]);
     }
 
@@ -445,8 +439,7 @@ fn direct<const S: u32>(
     for i in 0..LANES {
         let b = uniform_triangle(u[Dim::LIGHT_U as usize][i], u[Dim::LIGHT_V as usize][i]);
         let (p0, e1, e2) = (ls.p0.get(i), ls.e1.get(i), ls.e2.get(i));
-        // `LightList::sample_point`.
-        let q = p0 + b.x * e1 + b.y * e2;
+        let q = light_point(p0, e1, e2, b);
         let to_light = q - hit_p.get(i);
         let d2 = to_light.length_squared();
         let wi = to_light / d2.sqrt();
@@ -462,14 +455,11 @@ fn direct<const S: u32>(
         let facing = (cos_s > 0.0) & (cos_l > 0.0);
         let le = ls.le.get(i);
         // `shadow_ray_to_light`, with `spawn_point`'s common case.
-        let side = if normal.dot(wi) < 0.0 {
-            normal
-        } else {
-            -normal
-        };
+        let side = light_side(normal, wi);
         let e = ls.errors.get(i);
         inset[i] = spawn_needs_inset(b.x, b.y, &e);
-        let end_p = surface_point(p0, p0 + e1, p0 + e2, b.x, b.y);
+        let [l0, l1, l2] = light_corners(p0, e1, e2);
+        let end_p = surface_point(l0, l1, l2, b.x, b.y);
         sampled[i] = on[i] & ls.picked[i] & (d2 > 0.0);
         worth[i] = facing & !is_zero(h.albedo.get(i)) & !is_zero(le);
         facings[i] = facing;
@@ -491,7 +481,8 @@ fn direct<const S: u32>(
             let b = uniform_triangle(u[Dim::LIGHT_U as usize][i], u[Dim::LIGHT_V as usize][i]);
             let (p0, e1, e2) = (ls.p0.get(i), ls.e1.get(i), ls.e2.get(i));
             let e = ls.errors.get(i);
-            let end_p = spawn_point(p0, p0 + e1, p0 + e2, b.x, b.y, &e);
+            let [l0, l1, l2] = light_corners(p0, e1, e2);
+            let end_p = spawn_point(l0, l1, l2, b.x, b.y, &e);
             let side = ln.get(i);
             let test = (sampled[i], facings[i], worth[i], cull);
             let shadow = shadow_ray_to(origin.get(i), end_p, e.scale, side);
